@@ -276,32 +276,60 @@ def expand_friction(spec):
     spec.phases.update(new_phases)
     spec.guards.update(new_guards)
     spec.resets.update(new_resets)
-    bounced_phases(spec)
+    bounced_phases(spec, stick_phases)
     return spec
 
 
-def bounced_phases(spec):
+def bounced_phases(spec, stick_phases):
     """A bounce leaves the contact into the impact's own free phase; a guard from a phase to itself
-    reads as a section event (the simulators do not stop there), so the bounces alternate between
-    the free phase F and its copy `F_bounced` (the same dynamics and guards, mode_of F)."""
+    reads as a section event (the simulators do not stop there), so a bounce from the free phase F
+    goes to its copy `F_bounced`, and a bounce from there to `F_rebounced` and back (the same
+    dynamics and guards, mode_of F). A guard with `after_bounce` is, in those copies, an impact with
+    the impulse process of every other impact (the tip's return to the wall it bounced from: the
+    bounce sequence of a restitution)."""
     sources = sorted({gd.phase for gd in spec.guards.values() if BOUNCES in gd.name and gd.next == gd.phase})
+    new_resets = {}
     for ph in sources:
-        twin = f"{ph}_bounced"
-        new = copy.copy(spec.phases[ph])
-        new.name, new.mode_of = twin, ph
-        new.description = f"{spec.phases[ph].description} (after a bounce)"
-        spec.phases[twin] = new
-        for gname, gd in list(spec.guards.items()):
-            if gd.phase != ph:
-                continue
-            bounce = BOUNCES in gname and gd.next == ph
-            g2 = copy.copy(gd)
-            g2.name, g2.phase, g2.family = f"{gname}_{twin}", twin, gd.family or gname
-            if bounce:
-                gd.next = twin          # F bounces into its twin, the twin back into F
-            elif gd.next == ph:
-                g2.next = twin          # section events stay in their phase
-            spec.guards[g2.name] = g2
+        twins = (f"{ph}_bounced", f"{ph}_rebounced")
+        originals = [gd for gd in spec.guards.values() if gd.phase == ph]
+        for j, twin in enumerate(twins):
+            new = copy.copy(spec.phases[ph])
+            new.name, new.mode_of = twin, ph
+            new.description = f"{spec.phases[ph].description} (after a bounce)"
+            spec.phases[twin] = new
+            for gd in originals:
+                g2 = copy.copy(gd)
+                g2.name, g2.phase, g2.family = f"{gd.name}_{twin}", twin, gd.family or gd.name
+                if BOUNCES in gd.name and gd.next == ph:
+                    g2.next = twins[1 - j]      # a bounce from a twin goes to the other one
+                elif gd.next == ph:
+                    g2.next = twin              # section events stay in their phase
+                if gd.after_bounce and stick_phases.get(gd.after_bounce["next"]):
+                    return_impact(spec, g2, gd.after_bounce, twin, twins[1 - j], stick_phases, new_resets)
+                spec.guards[g2.name] = g2
+        for gd in originals:
+            if BOUNCES in gd.name and gd.next == ph:
+                gd.next = twins[0]
+    spec.resets.update(new_resets)
+
+
+def return_impact(spec, g2, ab, twin, other, stick_phases, new_resets):
+    """Turn g2 (a guard of a bounced phase) into the impact `after_bounce` names, with its copies."""
+    first = twin.endswith("_bounced")       # its guard is the family of the others
+    g2.name, g2.family = (ab["name"], None) if first else (f"{ab['name']}_{twin}", ab["name"])
+    g2.next, g2.reset, g2.outcome = ab["next"], ab["reset"], None
+    # it starts on its surface (the bounce's instant) moving away, and may come back inside one step
+    g2.after_bounce, g2.description, g2.at_entry = None, ab["description"] or ab["name"], LEAVE_FIRST
+    rs = spec.resets[g2.reset]
+    if rs.kind != "plastic_impact" or rs.contact != stick_phases[g2.next]:
+        raise SpecError(f"{spec.path.name}: after_bounce {ab['name']}: the reset must be a plastic_impact of "
+                        f"contact {stick_phases[g2.next]}")
+    copies = impact_copies(spec, g2.name, g2, rs, new_resets)
+    for g3 in copies.values():
+        g3.family = ab["name"]
+        if g3.next == twin:
+            g3.next = other         # a bounce of the return goes to the other twin
+    spec.guards.update(copies)
 
 
 def is_derived_phase(phase: Phase) -> bool:

@@ -259,32 +259,38 @@ static const phase_info PHASES[DSAC_N_PHASES] = {
       dsac_e_flight_f, dsac_e_flight_fg, FULL_ONLY(dsac_e_flight_jac), dsac_e_flight_guards,
       dsac_e_flight_times, NULL,
       FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre, dsac_e_flight_rates,
-      { 0, 5, 10, 12, 17, 22, 23, 25, 27, 29, 31, 33, 35, 37, 40, 42, 44, 46, 48 },
+      { 0, 6, 12, 13, 19, 25, 26, 29, 32, 35, 38, 41, 44, 47, 52, 55, 58, 61, 64 },
       dsac_e_flight_enabled },
     { 7, 8, 13, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, FULL_ONLY(dsac_e_stance_jac), dsac_e_stance_guards,
       dsac_e_stance_times, FULL_ONLY(dsac_e_stance_contact),
       FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre, dsac_e_stance_rates,
-      { 2, 7, 14, 19, 50, 53, 56, 57, 58, 59, 63, 64, 65 },
+      { 3, 9, 16, 22, 67, 70, 101, 102, 103, 104, 108, 109, 110 },
       dsac_e_stance_enabled },
     { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_pos_f, dsac_e_stance_slip_pos_fg, FULL_ONLY(dsac_e_stance_slip_pos_jac), dsac_e_stance_slip_pos_guards,
       dsac_e_stance_slip_pos_times, FULL_ONLY(dsac_e_stance_slip_pos_contact),
       FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre, dsac_e_stance_slip_pos_rates,
-      { 4, 9, 16, 21, 52, 55, 66, 67, 68 },
+      { 5, 11, 18, 24, 69, 72, 111, 112, 113 },
       dsac_e_stance_slip_pos_enabled },
     { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_neg_f, dsac_e_stance_slip_neg_fg, FULL_ONLY(dsac_e_stance_slip_neg_jac), dsac_e_stance_slip_neg_guards,
       dsac_e_stance_slip_neg_times, FULL_ONLY(dsac_e_stance_slip_neg_contact),
       FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre, dsac_e_stance_slip_neg_rates,
-      { 3, 8, 15, 20, 51, 54, 60, 61, 62 },
+      { 4, 10, 17, 23, 68, 71, 105, 106, 107 },
       dsac_e_stance_slip_neg_enabled },
-    { 7, 8, 19, 1, 6, 1, 0, 3,
+    { 7, 8, 32, 1, 6, 1, 0, 3,
       dsac_e_flight_bounced_f, dsac_e_flight_bounced_fg, FULL_ONLY(dsac_e_flight_bounced_jac), dsac_e_flight_bounced_guards,
       dsac_e_flight_bounced_times, NULL,
       FULL_ONLY(dsac_e_flight_bounced_mass), dsac_e_flight_bounced_pre, dsac_e_flight_bounced_rates,
-      { 1, 6, 11, 13, 18, 24, 26, 28, 30, 32, 34, 36, 38, 39, 41, 43, 45, 47, 49 },
-      dsac_e_flight_bounced_enabled }
+      { 1, 7, 14, 20, 27, 30, 33, 36, 39, 42, 45, 48, 50, 53, 56, 59, 62, 65, 73, 74, 75, 76, 77, 78, 79, 80, 81, 96, 97, 98, 99, 100 },
+      dsac_e_flight_bounced_enabled },
+    { 7, 8, 32, 1, 6, 1, 0, 3,
+      dsac_e_flight_rebounced_f, dsac_e_flight_rebounced_fg, FULL_ONLY(dsac_e_flight_rebounced_jac), dsac_e_flight_rebounced_guards,
+      dsac_e_flight_rebounced_times, NULL,
+      FULL_ONLY(dsac_e_flight_rebounced_mass), dsac_e_flight_rebounced_pre, dsac_e_flight_rebounced_rates,
+      { 2, 8, 15, 21, 28, 31, 34, 37, 40, 43, 46, 49, 51, 54, 57, 60, 63, 66, 82, 83, 84, 85, 86, 87, 88, 89, 90, 91, 92, 93, 94, 95 },
+      dsac_e_flight_rebounced_enabled }
 };
 
 typedef struct {
@@ -309,140 +315,230 @@ static const guard_info GUARDS[DSAC_N_GUARDS] = {
       dsac_e_guard_body_touches_far_wall_in_flight_jac, NULL, NULL, 0, 1, 0, 0 },  /* body_touches_far_wall_in_flight */
     { 4, 0, -1, -1, 3, -2, 0,
       dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 1, 1, 0, 0 },  /* body_touches_far_wall_in_flight_bounced */
+    { 5, 0, -1, -1, 3, -2, 0,
+      dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac, NULL, NULL, 2, 1, 0, 0 },  /* body_touches_far_wall_in_flight_rebounced */
     { 1, 0, -1, -1, 3, -2, 0,
-      dsac_e_guard_body_touches_far_wall_in_stance_jac, NULL, NULL, 2, 1, 0, 0 },  /* body_touches_far_wall_in_stance */
+      dsac_e_guard_body_touches_far_wall_in_stance_jac, NULL, NULL, 3, 1, 0, 0 },  /* body_touches_far_wall_in_stance */
     { 3, 0, -1, -1, 3, -2, 0,
-      dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 3, 1, 0, 0 },  /* body_touches_far_wall_in_stance_slip_neg */
+      dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 4, 1, 0, 0 },  /* body_touches_far_wall_in_stance_slip_neg */
     { 2, 0, -1, -1, 3, -2, 0,
-      dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 4, 1, 0, 0 },  /* body_touches_far_wall_in_stance_slip_pos */
+      dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 5, 1, 0, 0 },  /* body_touches_far_wall_in_stance_slip_pos */
     { 0, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_flight_jac, NULL, NULL, 5, 1, 1, 0 },  /* body_touches_takeoff_wall_in_flight */
+      dsac_e_guard_body_touches_takeoff_wall_in_flight_jac, NULL, NULL, 6, 1, 1, 0 },  /* body_touches_takeoff_wall_in_flight */
     { 4, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 6, 1, 1, 0 },  /* body_touches_takeoff_wall_in_flight_bounced */
+      dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 7, 1, 1, 0 },  /* body_touches_takeoff_wall_in_flight_bounced */
+    { 5, 1, -1, -1, 4, -2, 0,
+      dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac, NULL, NULL, 8, 1, 1, 0 },  /* body_touches_takeoff_wall_in_flight_rebounced */
     { 1, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_stance_jac, NULL, NULL, 7, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_jac, NULL, NULL, 9, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance */
     { 3, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 8, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 10, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 9, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 11, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 2, 1, -1, 5, -1, 0,
-      dsac_e_guard_fall_back_jac, NULL, NULL, 10, 0, 2, 0 },  /* fall_back */
-    { 4, 2, 1, -1, 5, -1, 0,
-      dsac_e_guard_fall_back_flight_bounced_jac, NULL, NULL, 10, 0, 2, 0 },  /* fall_back_flight_bounced */
+      dsac_e_guard_fall_back_jac, NULL, NULL, 12, 0, 2, 0 },  /* fall_back */
     { 0, 3, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_flight_jac, NULL, NULL, 12, 1, 3, 0 },  /* hinge_touches_far_wall_in_flight */
-    { 4, 3, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 13, 1, 3, 0 },  /* hinge_touches_far_wall_in_flight_bounced */
+      dsac_e_guard_hinge_touches_far_wall_in_flight_jac, NULL, NULL, 13, 1, 3, 0 },  /* hinge_touches_far_wall_in_flight */
+    { 4, 2, -1, -1, 6, -2, 0,
+      dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 14, 1, 2, 0 },  /* hinge_touches_far_wall_in_flight_bounced */
+    { 5, 2, -1, -1, 6, -2, 0,
+      dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac, NULL, NULL, 15, 1, 2, 0 },  /* hinge_touches_far_wall_in_flight_rebounced */
     { 1, 2, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_stance_jac, NULL, NULL, 14, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_jac, NULL, NULL, 16, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance */
     { 3, 2, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 15, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance_slip_neg */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 17, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance_slip_neg */
     { 2, 2, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 16, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance_slip_pos */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 18, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance_slip_pos */
     { 0, 4, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac, NULL, NULL, 17, 1, 4, 0 },  /* hinge_touches_takeoff_wall_in_flight */
-    { 4, 4, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 18, 1, 4, 0 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac, NULL, NULL, 19, 1, 4, 0 },  /* hinge_touches_takeoff_wall_in_flight */
+    { 4, 3, -1, -1, 7, -2, 0,
+      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 20, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
+    { 5, 3, -1, -1, 7, -2, 0,
+      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac, NULL, NULL, 21, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_flight_rebounced */
     { 1, 3, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac, NULL, NULL, 19, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac, NULL, NULL, 22, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance */
     { 3, 3, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 20, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 23, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 3, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 21, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 24, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 5, 1, 1, -1, -1, 0,
-      dsac_e_guard_impact_jac, dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 22, 0, 5, 0 },  /* impact */
+      dsac_e_guard_impact_jac, dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 25, 0, 5, 0 },  /* impact */
     { 0, 6, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_c_neg_jac, dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_c_neg */
-    { 4, 5, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 22, 0, 5, 0 },  /* impact_bounces_reverse_c_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_c_neg_jac, dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 25, 0, 5, 1 },  /* impact_bounces_reverse_c_neg */
+    { 4, 4, 1, 5, -1, -1, 0,
+      dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 25, 0, 4, 0 },  /* impact_bounces_reverse_c_neg_flight_bounced */
+    { 5, 4, 1, 4, -1, -1, 0,
+      dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac, dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac), 25, 0, 4, 0 },  /* impact_bounces_reverse_c_neg_flight_rebounced */
     { 0, 7, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_c_pos_jac, dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_c_pos */
-    { 4, 6, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_c_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_c_pos_jac, dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 25, 0, 5, 1 },  /* impact_bounces_reverse_c_pos */
+    { 4, 5, 1, 5, -1, -1, 0,
+      dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_bounces_reverse_c_pos_flight_bounced */
+    { 5, 5, 1, 4, -1, -1, 0,
+      dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac, dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_bounces_reverse_c_pos_flight_rebounced */
     { 0, 8, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_r_neg_jac, dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_r_neg */
-    { 4, 7, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_r_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_r_neg_jac, dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 25, 0, 5, 1 },  /* impact_bounces_reverse_r_neg */
+    { 4, 6, 1, 5, -1, -1, 0,
+      dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_bounces_reverse_r_neg_flight_bounced */
+    { 5, 6, 1, 4, -1, -1, 0,
+      dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac, dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_bounces_reverse_r_neg_flight_rebounced */
     { 0, 9, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_r_pos_jac, dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_r_pos */
-    { 4, 8, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_r_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_r_pos_jac, dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 25, 0, 5, 1 },  /* impact_bounces_reverse_r_pos */
+    { 4, 7, 1, 5, -1, -1, 0,
+      dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_bounces_reverse_r_pos_flight_bounced */
+    { 5, 7, 1, 4, -1, -1, 0,
+      dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac, dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_bounces_reverse_r_pos_flight_rebounced */
     { 0, 10, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_slide_neg_jac, dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 22, 0, 5, 1 },  /* impact_bounces_slide_neg */
-    { 4, 9, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_slide_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_slide_neg_jac, dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 25, 0, 5, 1 },  /* impact_bounces_slide_neg */
+    { 4, 8, 1, 5, -1, -1, 0,
+      dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_bounces_slide_neg_flight_bounced */
+    { 5, 8, 1, 4, -1, -1, 0,
+      dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac, dsac_e_reset_impact_bounces_slide_neg_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_bounces_slide_neg_flight_rebounced */
     { 0, 11, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_slide_pos_jac, dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 22, 0, 5, 1 },  /* impact_bounces_slide_pos */
-    { 4, 10, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_slide_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_slide_pos_jac, dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 25, 0, 5, 1 },  /* impact_bounces_slide_pos */
+    { 4, 9, 1, 5, -1, -1, 0,
+      dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_bounces_slide_pos_flight_bounced */
+    { 5, 9, 1, 4, -1, -1, 0,
+      dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac, dsac_e_reset_impact_bounces_slide_pos_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_bounces_slide_pos_flight_rebounced */
     { 0, 12, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_stick_c_jac, dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 22, 0, 5, 1 },  /* impact_bounces_stick_c */
-    { 4, 11, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_stick_c_flight_bounced */
+      dsac_e_guard_impact_bounces_stick_c_jac, dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 25, 0, 5, 1 },  /* impact_bounces_stick_c */
+    { 4, 10, 1, 5, -1, -1, 0,
+      dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_bounces_stick_c_flight_bounced */
+    { 5, 10, 1, 4, -1, -1, 0,
+      dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac, dsac_e_reset_impact_bounces_stick_c_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_bounces_stick_c_flight_rebounced */
     { 0, 13, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_stick_r_jac, dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 22, 0, 5, 1 },  /* impact_bounces_stick_r */
-    { 4, 12, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_stick_r_flight_bounced */
-    { 4, 13, 1, 1, -1, -1, 0,
-      dsac_e_guard_impact_flight_bounced_jac, dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_flight_bounced */
+      dsac_e_guard_impact_bounces_stick_r_jac, dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 25, 0, 5, 1 },  /* impact_bounces_stick_r */
+    { 4, 11, 1, 5, -1, -1, 0,
+      dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_bounces_stick_r_flight_bounced */
+    { 5, 11, 1, 4, -1, -1, 0,
+      dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac, dsac_e_reset_impact_bounces_stick_r_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_bounces_stick_r_flight_rebounced */
+    { 4, 12, 1, 1, -1, -1, 0,
+      dsac_e_guard_impact_flight_bounced_jac, dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_flight_bounced */
+    { 5, 12, 1, 1, -1, -1, 0,
+      dsac_e_guard_impact_flight_rebounced_jac, dsac_e_reset_impact_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_flight_rebounced */
     { 0, 14, 1, -1, 8, -1, 0,
-      dsac_e_guard_impact_pulls_jac, NULL, NULL, 22, 0, 5, 1 },  /* impact_pulls */
-    { 4, 14, 1, -1, 8, -1, 0,
-      dsac_e_guard_impact_pulls_flight_bounced_jac, NULL, NULL, 22, 0, 5, 1 },  /* impact_pulls_flight_bounced */
+      dsac_e_guard_impact_pulls_jac, NULL, NULL, 25, 0, 5, 1 },  /* impact_pulls */
+    { 4, 13, 1, -1, 8, -1, 0,
+      dsac_e_guard_impact_pulls_flight_bounced_jac, NULL, NULL, 25, 0, 4, 1 },  /* impact_pulls_flight_bounced */
+    { 5, 13, 1, -1, 8, -1, 0,
+      dsac_e_guard_impact_pulls_flight_rebounced_jac, NULL, NULL, 25, 0, 4, 1 },  /* impact_pulls_flight_rebounced */
     { 0, 15, 1, 3, -1, -1, 0,
-      dsac_e_guard_impact_slip_neg_jac, dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 22, 0, 5, 1 },  /* impact_slip_neg */
-    { 4, 15, 1, 3, -1, -1, 0,
-      dsac_e_guard_impact_slip_neg_flight_bounced_jac, dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_slip_neg_flight_bounced */
+      dsac_e_guard_impact_slip_neg_jac, dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 25, 0, 5, 1 },  /* impact_slip_neg */
+    { 4, 14, 1, 3, -1, -1, 0,
+      dsac_e_guard_impact_slip_neg_flight_bounced_jac, dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_slip_neg_flight_bounced */
+    { 5, 14, 1, 3, -1, -1, 0,
+      dsac_e_guard_impact_slip_neg_flight_rebounced_jac, dsac_e_reset_impact_slip_neg_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_slip_neg_flight_rebounced */
     { 0, 16, 1, 2, -1, -1, 0,
-      dsac_e_guard_impact_slip_neg_reverses_jac, dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 22, 0, 5, 1 },  /* impact_slip_neg_reverses */
-    { 4, 16, 1, 2, -1, -1, 0,
-      dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_slip_neg_reverses_flight_bounced */
+      dsac_e_guard_impact_slip_neg_reverses_jac, dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 25, 0, 5, 1 },  /* impact_slip_neg_reverses */
+    { 4, 15, 1, 2, -1, -1, 0,
+      dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_slip_neg_reverses_flight_bounced */
+    { 5, 15, 1, 2, -1, -1, 0,
+      dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac, dsac_e_reset_impact_slip_neg_reverses_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_slip_neg_reverses_flight_rebounced */
     { 0, 17, 1, 2, -1, -1, 0,
-      dsac_e_guard_impact_slip_pos_jac, dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 22, 0, 5, 1 },  /* impact_slip_pos */
-    { 4, 17, 1, 2, -1, -1, 0,
-      dsac_e_guard_impact_slip_pos_flight_bounced_jac, dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_slip_pos_flight_bounced */
+      dsac_e_guard_impact_slip_pos_jac, dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 25, 0, 5, 1 },  /* impact_slip_pos */
+    { 4, 16, 1, 2, -1, -1, 0,
+      dsac_e_guard_impact_slip_pos_flight_bounced_jac, dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_slip_pos_flight_bounced */
+    { 5, 16, 1, 2, -1, -1, 0,
+      dsac_e_guard_impact_slip_pos_flight_rebounced_jac, dsac_e_reset_impact_slip_pos_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_slip_pos_flight_rebounced */
     { 0, 18, 1, 3, -1, -1, 0,
-      dsac_e_guard_impact_slip_pos_reverses_jac, dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 22, 0, 5, 1 },  /* impact_slip_pos_reverses */
-    { 4, 18, 1, 3, -1, -1, 0,
-      dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_slip_pos_reverses_flight_bounced */
+      dsac_e_guard_impact_slip_pos_reverses_jac, dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 25, 0, 5, 1 },  /* impact_slip_pos_reverses */
+    { 4, 17, 1, 3, -1, -1, 0,
+      dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 25, 0, 4, 1 },  /* impact_slip_pos_reverses_flight_bounced */
+    { 5, 17, 1, 3, -1, -1, 0,
+      dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac, dsac_e_reset_impact_slip_pos_reverses_flight_rebounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac), 25, 0, 4, 1 },  /* impact_slip_pos_reverses_flight_rebounced */
     { 1, 4, 1, 1, -1, -1, 1,
-      dsac_e_guard_motor_phase_jac, dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 50, 0, 4, 0 },  /* motor_phase */
+      dsac_e_guard_motor_phase_jac, dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 67, 0, 4, 0 },  /* motor_phase */
     { 3, 4, 1, 3, -1, -1, 1,
-      dsac_e_guard_motor_phase_stance_slip_neg_jac, dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 50, 0, 4, 0 },  /* motor_phase_stance_slip_neg */
+      dsac_e_guard_motor_phase_stance_slip_neg_jac, dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 67, 0, 4, 0 },  /* motor_phase_stance_slip_neg */
     { 2, 4, 1, 2, -1, -1, 1,
-      dsac_e_guard_motor_phase_stance_slip_pos_jac, dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 50, 0, 4, 0 },  /* motor_phase_stance_slip_pos */
+      dsac_e_guard_motor_phase_stance_slip_pos_jac, dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 67, 0, 4, 0 },  /* motor_phase_stance_slip_pos */
     { 1, 5, 1, 0, -1, 9, 0,
-      dsac_e_guard_release_jac, dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 53, 0, 5, 0 },  /* release */
+      dsac_e_guard_release_jac, dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 70, 0, 5, 0 },  /* release */
     { 3, 5, 1, 0, -1, 9, 0,
-      dsac_e_guard_release_stance_slip_neg_jac, dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 53, 0, 5, 0 },  /* release_stance_slip_neg */
+      dsac_e_guard_release_stance_slip_neg_jac, dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 70, 0, 5, 0 },  /* release_stance_slip_neg */
     { 2, 5, 1, 0, -1, 9, 0,
-      dsac_e_guard_release_stance_slip_pos_jac, dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 53, 0, 5, 0 },  /* release_stance_slip_pos */
+      dsac_e_guard_release_stance_slip_pos_jac, dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 70, 0, 5, 0 },  /* release_stance_slip_pos */
+    { 4, 18, 1, 1, -1, -3, 0,
+      dsac_e_guard_return_impact_jac, dsac_e_reset_return_impact, FULL_ONLY(dsac_e_reset_return_impact_jac), 73, 0, 18, 0 },  /* return_impact */
+    { 4, 19, 1, 5, -1, -3, 0,
+      dsac_e_guard_return_impact_bounces_reverse_c_neg_jac, dsac_e_reset_return_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_return_impact_bounces_reverse_c_neg_jac), 73, 0, 18, 1 },  /* return_impact_bounces_reverse_c_neg */
+    { 4, 20, 1, 5, -1, -3, 0,
+      dsac_e_guard_return_impact_bounces_reverse_c_pos_jac, dsac_e_reset_return_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_return_impact_bounces_reverse_c_pos_jac), 73, 0, 18, 1 },  /* return_impact_bounces_reverse_c_pos */
+    { 4, 21, 1, 5, -1, -3, 0,
+      dsac_e_guard_return_impact_bounces_reverse_r_neg_jac, dsac_e_reset_return_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_return_impact_bounces_reverse_r_neg_jac), 73, 0, 18, 1 },  /* return_impact_bounces_reverse_r_neg */
+    { 4, 22, 1, 5, -1, -3, 0,
+      dsac_e_guard_return_impact_bounces_reverse_r_pos_jac, dsac_e_reset_return_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_return_impact_bounces_reverse_r_pos_jac), 73, 0, 18, 1 },  /* return_impact_bounces_reverse_r_pos */
+    { 4, 23, 1, 5, -1, -3, 0,
+      dsac_e_guard_return_impact_bounces_slide_neg_jac, dsac_e_reset_return_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_return_impact_bounces_slide_neg_jac), 73, 0, 18, 1 },  /* return_impact_bounces_slide_neg */
+    { 4, 24, 1, 5, -1, -3, 0,
+      dsac_e_guard_return_impact_bounces_slide_pos_jac, dsac_e_reset_return_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_return_impact_bounces_slide_pos_jac), 73, 0, 18, 1 },  /* return_impact_bounces_slide_pos */
+    { 4, 25, 1, 5, -1, -3, 0,
+      dsac_e_guard_return_impact_bounces_stick_c_jac, dsac_e_reset_return_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_return_impact_bounces_stick_c_jac), 73, 0, 18, 1 },  /* return_impact_bounces_stick_c */
+    { 4, 26, 1, 5, -1, -3, 0,
+      dsac_e_guard_return_impact_bounces_stick_r_jac, dsac_e_reset_return_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_return_impact_bounces_stick_r_jac), 73, 0, 18, 1 },  /* return_impact_bounces_stick_r */
+    { 5, 18, 1, 1, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_jac, dsac_e_reset_return_impact_flight_rebounced, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_jac), 73, 0, 18, 0 },  /* return_impact_flight_rebounced */
+    { 5, 19, 1, 4, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac, dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_bounces_reverse_c_neg */
+    { 5, 20, 1, 4, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac, dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_bounces_reverse_c_pos */
+    { 5, 21, 1, 4, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac, dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_bounces_reverse_r_neg */
+    { 5, 22, 1, 4, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac, dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_bounces_reverse_r_pos */
+    { 5, 23, 1, 4, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac, dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_bounces_slide_neg */
+    { 5, 24, 1, 4, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac, dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_bounces_slide_pos */
+    { 5, 25, 1, 4, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac, dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_bounces_stick_c */
+    { 5, 26, 1, 4, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac, dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_bounces_stick_r */
+    { 5, 27, 1, -1, 8, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_pulls_jac, NULL, NULL, 73, 0, 18, 1 },  /* return_impact_flight_rebounced_pulls */
+    { 5, 28, 1, 3, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac, dsac_e_reset_return_impact_flight_rebounced_slip_neg, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_slip_neg */
+    { 5, 29, 1, 2, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac, dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_slip_neg_reverses */
+    { 5, 30, 1, 2, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac, dsac_e_reset_return_impact_flight_rebounced_slip_pos, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_slip_pos */
+    { 5, 31, 1, 3, -1, -3, 0,
+      dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac, dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses, FULL_ONLY(dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac), 73, 0, 18, 1 },  /* return_impact_flight_rebounced_slip_pos_reverses */
+    { 4, 27, 1, -1, 8, -3, 0,
+      dsac_e_guard_return_impact_pulls_jac, NULL, NULL, 73, 0, 18, 1 },  /* return_impact_pulls */
+    { 4, 28, 1, 3, -1, -3, 0,
+      dsac_e_guard_return_impact_slip_neg_jac, dsac_e_reset_return_impact_slip_neg, FULL_ONLY(dsac_e_reset_return_impact_slip_neg_jac), 73, 0, 18, 1 },  /* return_impact_slip_neg */
+    { 4, 29, 1, 2, -1, -3, 0,
+      dsac_e_guard_return_impact_slip_neg_reverses_jac, dsac_e_reset_return_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_return_impact_slip_neg_reverses_jac), 73, 0, 18, 1 },  /* return_impact_slip_neg_reverses */
+    { 4, 30, 1, 2, -1, -3, 0,
+      dsac_e_guard_return_impact_slip_pos_jac, dsac_e_reset_return_impact_slip_pos, FULL_ONLY(dsac_e_reset_return_impact_slip_pos_jac), 73, 0, 18, 1 },  /* return_impact_slip_pos */
+    { 4, 31, 1, 3, -1, -3, 0,
+      dsac_e_guard_return_impact_slip_pos_reverses_jac, dsac_e_reset_return_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_return_impact_slip_pos_reverses_jac), 73, 0, 18, 1 },  /* return_impact_slip_pos_reverses */
     { 1, 6, 1, 0, -1, -2, 0,
-      dsac_e_guard_stance_painleve_flight_consistent_jac, dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 53, 1, 6, 0 },  /* stance_painleve_flight_consistent */
+      dsac_e_guard_stance_painleve_flight_consistent_jac, dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 70, 1, 6, 0 },  /* stance_painleve_flight_consistent */
     { 1, 7, 1, 3, -1, -2, 0,
-      dsac_e_guard_stance_slip_neg_begins_jac, dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 57, 0, 7, 0 },  /* stance_slip_neg_begins */
+      dsac_e_guard_stance_slip_neg_begins_jac, dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 102, 0, 7, 0 },  /* stance_slip_neg_begins */
     { 1, 8, 1, -1, 10, -2, 0,
-      dsac_e_guard_stance_slip_neg_painleve_jac, NULL, NULL, 58, 0, 7, 1 },  /* stance_slip_neg_painleve */
+      dsac_e_guard_stance_slip_neg_painleve_jac, NULL, NULL, 103, 0, 7, 1 },  /* stance_slip_neg_painleve */
     { 1, 9, 1, 0, -1, -2, 0,
-      dsac_e_guard_stance_slip_neg_painleve_leaves_jac, dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 53, 0, 7, 1 },  /* stance_slip_neg_painleve_leaves */
+      dsac_e_guard_stance_slip_neg_painleve_leaves_jac, dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 70, 0, 7, 1 },  /* stance_slip_neg_painleve_leaves */
     { 3, 6, 1, 2, -1, -3, 0,
-      dsac_e_guard_stance_slip_neg_reverses_jac, dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 60, 0, 6, 0 },  /* stance_slip_neg_reverses */
+      dsac_e_guard_stance_slip_neg_reverses_jac, dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 105, 0, 6, 0 },  /* stance_slip_neg_reverses */
     { 3, 7, 1, 1, -1, -3, 0,
-      dsac_e_guard_stance_slip_neg_sticks_jac, dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 61, 0, 6, 1 },  /* stance_slip_neg_sticks */
+      dsac_e_guard_stance_slip_neg_sticks_jac, dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 106, 0, 6, 1 },  /* stance_slip_neg_sticks */
     { 3, 8, 1, -1, 11, -3, 0,
-      dsac_e_guard_stance_slip_neg_stops_inconsistently_jac, NULL, NULL, 62, 0, 6, 1 },  /* stance_slip_neg_stops_inconsistently */
+      dsac_e_guard_stance_slip_neg_stops_inconsistently_jac, NULL, NULL, 107, 0, 6, 1 },  /* stance_slip_neg_stops_inconsistently */
     { 1, 10, 1, 2, -1, -2, 0,
-      dsac_e_guard_stance_slip_pos_begins_jac, dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 63, 0, 10, 0 },  /* stance_slip_pos_begins */
+      dsac_e_guard_stance_slip_pos_begins_jac, dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 108, 0, 10, 0 },  /* stance_slip_pos_begins */
     { 1, 11, 1, -1, 10, -2, 0,
-      dsac_e_guard_stance_slip_pos_painleve_jac, NULL, NULL, 64, 0, 10, 1 },  /* stance_slip_pos_painleve */
+      dsac_e_guard_stance_slip_pos_painleve_jac, NULL, NULL, 109, 0, 10, 1 },  /* stance_slip_pos_painleve */
     { 1, 12, 1, 0, -1, -2, 0,
-      dsac_e_guard_stance_slip_pos_painleve_leaves_jac, dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 53, 0, 10, 1 },  /* stance_slip_pos_painleve_leaves */
+      dsac_e_guard_stance_slip_pos_painleve_leaves_jac, dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 70, 0, 10, 1 },  /* stance_slip_pos_painleve_leaves */
     { 2, 6, -1, 3, -1, -3, 0,
-      dsac_e_guard_stance_slip_pos_reverses_jac, dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 66, 0, 6, 0 },  /* stance_slip_pos_reverses */
+      dsac_e_guard_stance_slip_pos_reverses_jac, dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 111, 0, 6, 0 },  /* stance_slip_pos_reverses */
     { 2, 7, -1, 1, -1, -3, 0,
-      dsac_e_guard_stance_slip_pos_sticks_jac, dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 67, 0, 6, 1 },  /* stance_slip_pos_sticks */
+      dsac_e_guard_stance_slip_pos_sticks_jac, dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 112, 0, 6, 1 },  /* stance_slip_pos_sticks */
     { 2, 8, -1, -1, 11, -3, 0,
-      dsac_e_guard_stance_slip_pos_stops_inconsistently_jac, NULL, NULL, 68, 0, 6, 1 }  /* stance_slip_pos_stops_inconsistently */
+      dsac_e_guard_stance_slip_pos_stops_inconsistently_jac, NULL, NULL, 113, 0, 6, 1 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -452,9 +548,9 @@ typedef struct {
 } section_info;
 
 static const section_info SECTIONS[DSAC_N_SECTIONS] = {
-    { 53, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
-    { 53, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
-    { 50, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
+    { 70, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
+    { 70, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
+    { 67, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
 };
 #endif
 
@@ -512,7 +608,7 @@ const casadi_real dsac_param_defaults[DSAC_NP] = {
     0.8,
     INFINITY,
     0.0,
-    0.001,
+    0.01,
     0.0,
     0.0
 };
@@ -521,66 +617,112 @@ const char* const dsac_phase_names[DSAC_N_PHASES] = {
     "stance",
     "stance_slip_pos",
     "stance_slip_neg",
-    "flight_bounced"
+    "flight_bounced",
+    "flight_rebounced"
 };
-const int dsac_phase_nx[DSAC_N_PHASES] = { 7, 7, 7, 7, 7 };
+const int dsac_phase_nx[DSAC_N_PHASES] = { 7, 7, 7, 7, 7, 7 };
 const char* const dsac_guard_names[DSAC_N_GUARDS] = {
     "body_touches_far_wall_in_flight",
     "body_touches_far_wall_in_flight_bounced",
+    "body_touches_far_wall_in_flight_rebounced",
     "body_touches_far_wall_in_stance",
     "body_touches_far_wall_in_stance_slip_neg",
     "body_touches_far_wall_in_stance_slip_pos",
     "body_touches_takeoff_wall_in_flight",
     "body_touches_takeoff_wall_in_flight_bounced",
+    "body_touches_takeoff_wall_in_flight_rebounced",
     "body_touches_takeoff_wall_in_stance",
     "body_touches_takeoff_wall_in_stance_slip_neg",
     "body_touches_takeoff_wall_in_stance_slip_pos",
     "fall_back",
-    "fall_back_flight_bounced",
     "hinge_touches_far_wall_in_flight",
     "hinge_touches_far_wall_in_flight_bounced",
+    "hinge_touches_far_wall_in_flight_rebounced",
     "hinge_touches_far_wall_in_stance",
     "hinge_touches_far_wall_in_stance_slip_neg",
     "hinge_touches_far_wall_in_stance_slip_pos",
     "hinge_touches_takeoff_wall_in_flight",
     "hinge_touches_takeoff_wall_in_flight_bounced",
+    "hinge_touches_takeoff_wall_in_flight_rebounced",
     "hinge_touches_takeoff_wall_in_stance",
     "hinge_touches_takeoff_wall_in_stance_slip_neg",
     "hinge_touches_takeoff_wall_in_stance_slip_pos",
     "impact",
     "impact_bounces_reverse_c_neg",
     "impact_bounces_reverse_c_neg_flight_bounced",
+    "impact_bounces_reverse_c_neg_flight_rebounced",
     "impact_bounces_reverse_c_pos",
     "impact_bounces_reverse_c_pos_flight_bounced",
+    "impact_bounces_reverse_c_pos_flight_rebounced",
     "impact_bounces_reverse_r_neg",
     "impact_bounces_reverse_r_neg_flight_bounced",
+    "impact_bounces_reverse_r_neg_flight_rebounced",
     "impact_bounces_reverse_r_pos",
     "impact_bounces_reverse_r_pos_flight_bounced",
+    "impact_bounces_reverse_r_pos_flight_rebounced",
     "impact_bounces_slide_neg",
     "impact_bounces_slide_neg_flight_bounced",
+    "impact_bounces_slide_neg_flight_rebounced",
     "impact_bounces_slide_pos",
     "impact_bounces_slide_pos_flight_bounced",
+    "impact_bounces_slide_pos_flight_rebounced",
     "impact_bounces_stick_c",
     "impact_bounces_stick_c_flight_bounced",
+    "impact_bounces_stick_c_flight_rebounced",
     "impact_bounces_stick_r",
     "impact_bounces_stick_r_flight_bounced",
+    "impact_bounces_stick_r_flight_rebounced",
     "impact_flight_bounced",
+    "impact_flight_rebounced",
     "impact_pulls",
     "impact_pulls_flight_bounced",
+    "impact_pulls_flight_rebounced",
     "impact_slip_neg",
     "impact_slip_neg_flight_bounced",
+    "impact_slip_neg_flight_rebounced",
     "impact_slip_neg_reverses",
     "impact_slip_neg_reverses_flight_bounced",
+    "impact_slip_neg_reverses_flight_rebounced",
     "impact_slip_pos",
     "impact_slip_pos_flight_bounced",
+    "impact_slip_pos_flight_rebounced",
     "impact_slip_pos_reverses",
     "impact_slip_pos_reverses_flight_bounced",
+    "impact_slip_pos_reverses_flight_rebounced",
     "motor_phase",
     "motor_phase_stance_slip_neg",
     "motor_phase_stance_slip_pos",
     "release",
     "release_stance_slip_neg",
     "release_stance_slip_pos",
+    "return_impact",
+    "return_impact_bounces_reverse_c_neg",
+    "return_impact_bounces_reverse_c_pos",
+    "return_impact_bounces_reverse_r_neg",
+    "return_impact_bounces_reverse_r_pos",
+    "return_impact_bounces_slide_neg",
+    "return_impact_bounces_slide_pos",
+    "return_impact_bounces_stick_c",
+    "return_impact_bounces_stick_r",
+    "return_impact_flight_rebounced",
+    "return_impact_flight_rebounced_bounces_reverse_c_neg",
+    "return_impact_flight_rebounced_bounces_reverse_c_pos",
+    "return_impact_flight_rebounced_bounces_reverse_r_neg",
+    "return_impact_flight_rebounced_bounces_reverse_r_pos",
+    "return_impact_flight_rebounced_bounces_slide_neg",
+    "return_impact_flight_rebounced_bounces_slide_pos",
+    "return_impact_flight_rebounced_bounces_stick_c",
+    "return_impact_flight_rebounced_bounces_stick_r",
+    "return_impact_flight_rebounced_pulls",
+    "return_impact_flight_rebounced_slip_neg",
+    "return_impact_flight_rebounced_slip_neg_reverses",
+    "return_impact_flight_rebounced_slip_pos",
+    "return_impact_flight_rebounced_slip_pos_reverses",
+    "return_impact_pulls",
+    "return_impact_slip_neg",
+    "return_impact_slip_neg_reverses",
+    "return_impact_slip_pos",
+    "return_impact_slip_pos_reverses",
     "stance_painleve_flight_consistent",
     "stance_slip_neg_begins",
     "stance_slip_neg_painleve",

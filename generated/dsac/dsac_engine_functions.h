@@ -1025,6 +1025,195 @@ int dsac_e_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define dsac_e_flight_bounced_enabled_SZ_RES 1
 #define dsac_e_flight_bounced_enabled_SZ_IW 0
 #define dsac_e_flight_bounced_enabled_SZ_W 0
+int dsac_e_flight_rebounced_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_pre_alloc_mem(void);
+int dsac_e_flight_rebounced_pre_init_mem(int mem);
+void dsac_e_flight_rebounced_pre_free_mem(int mem);
+int dsac_e_flight_rebounced_pre_checkout(void);
+void dsac_e_flight_rebounced_pre_release(int mem);
+void dsac_e_flight_rebounced_pre_incref(void);
+void dsac_e_flight_rebounced_pre_decref(void);
+casadi_int dsac_e_flight_rebounced_pre_n_in(void);
+casadi_int dsac_e_flight_rebounced_pre_n_out(void);
+casadi_real dsac_e_flight_rebounced_pre_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_pre_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_pre_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_pre_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_pre_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_pre_SZ_ARG 1
+#define dsac_e_flight_rebounced_pre_SZ_RES 1
+#define dsac_e_flight_rebounced_pre_SZ_IW 0
+#define dsac_e_flight_rebounced_pre_SZ_W 0
+int dsac_e_flight_rebounced_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_f_alloc_mem(void);
+int dsac_e_flight_rebounced_f_init_mem(int mem);
+void dsac_e_flight_rebounced_f_free_mem(int mem);
+int dsac_e_flight_rebounced_f_checkout(void);
+void dsac_e_flight_rebounced_f_release(int mem);
+void dsac_e_flight_rebounced_f_incref(void);
+void dsac_e_flight_rebounced_f_decref(void);
+casadi_int dsac_e_flight_rebounced_f_n_in(void);
+casadi_int dsac_e_flight_rebounced_f_n_out(void);
+casadi_real dsac_e_flight_rebounced_f_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_f_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_f_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_f_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_f_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_f_SZ_ARG 2
+#define dsac_e_flight_rebounced_f_SZ_RES 1
+#define dsac_e_flight_rebounced_f_SZ_IW 0
+#define dsac_e_flight_rebounced_f_SZ_W 0
+int dsac_e_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_flight_rebounced_jac_checkout(void);
+void dsac_e_flight_rebounced_jac_release(int mem);
+void dsac_e_flight_rebounced_jac_incref(void);
+void dsac_e_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_flight_rebounced_jac_SZ_W 0
+int dsac_e_flight_rebounced_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_mass_alloc_mem(void);
+int dsac_e_flight_rebounced_mass_init_mem(int mem);
+void dsac_e_flight_rebounced_mass_free_mem(int mem);
+int dsac_e_flight_rebounced_mass_checkout(void);
+void dsac_e_flight_rebounced_mass_release(int mem);
+void dsac_e_flight_rebounced_mass_incref(void);
+void dsac_e_flight_rebounced_mass_decref(void);
+casadi_int dsac_e_flight_rebounced_mass_n_in(void);
+casadi_int dsac_e_flight_rebounced_mass_n_out(void);
+casadi_real dsac_e_flight_rebounced_mass_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_mass_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_mass_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_mass_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_mass_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_mass_SZ_ARG 2
+#define dsac_e_flight_rebounced_mass_SZ_RES 1
+#define dsac_e_flight_rebounced_mass_SZ_IW 0
+#define dsac_e_flight_rebounced_mass_SZ_W 0
+int dsac_e_flight_rebounced_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_guards_alloc_mem(void);
+int dsac_e_flight_rebounced_guards_init_mem(int mem);
+void dsac_e_flight_rebounced_guards_free_mem(int mem);
+int dsac_e_flight_rebounced_guards_checkout(void);
+void dsac_e_flight_rebounced_guards_release(int mem);
+void dsac_e_flight_rebounced_guards_incref(void);
+void dsac_e_flight_rebounced_guards_decref(void);
+casadi_int dsac_e_flight_rebounced_guards_n_in(void);
+casadi_int dsac_e_flight_rebounced_guards_n_out(void);
+casadi_real dsac_e_flight_rebounced_guards_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_guards_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_guards_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_guards_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_guards_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_guards_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_guards_SZ_ARG 2
+#define dsac_e_flight_rebounced_guards_SZ_RES 1
+#define dsac_e_flight_rebounced_guards_SZ_IW 0
+#define dsac_e_flight_rebounced_guards_SZ_W 0
+int dsac_e_flight_rebounced_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_fg_alloc_mem(void);
+int dsac_e_flight_rebounced_fg_init_mem(int mem);
+void dsac_e_flight_rebounced_fg_free_mem(int mem);
+int dsac_e_flight_rebounced_fg_checkout(void);
+void dsac_e_flight_rebounced_fg_release(int mem);
+void dsac_e_flight_rebounced_fg_incref(void);
+void dsac_e_flight_rebounced_fg_decref(void);
+casadi_int dsac_e_flight_rebounced_fg_n_in(void);
+casadi_int dsac_e_flight_rebounced_fg_n_out(void);
+casadi_real dsac_e_flight_rebounced_fg_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_fg_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_fg_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_fg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_fg_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_fg_SZ_ARG 2
+#define dsac_e_flight_rebounced_fg_SZ_RES 2
+#define dsac_e_flight_rebounced_fg_SZ_IW 0
+#define dsac_e_flight_rebounced_fg_SZ_W 0
+int dsac_e_flight_rebounced_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_rates_alloc_mem(void);
+int dsac_e_flight_rebounced_rates_init_mem(int mem);
+void dsac_e_flight_rebounced_rates_free_mem(int mem);
+int dsac_e_flight_rebounced_rates_checkout(void);
+void dsac_e_flight_rebounced_rates_release(int mem);
+void dsac_e_flight_rebounced_rates_incref(void);
+void dsac_e_flight_rebounced_rates_decref(void);
+casadi_int dsac_e_flight_rebounced_rates_n_in(void);
+casadi_int dsac_e_flight_rebounced_rates_n_out(void);
+casadi_real dsac_e_flight_rebounced_rates_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_rates_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_rates_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_rates_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_rates_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_rates_SZ_ARG 3
+#define dsac_e_flight_rebounced_rates_SZ_RES 1
+#define dsac_e_flight_rebounced_rates_SZ_IW 0
+#define dsac_e_flight_rebounced_rates_SZ_W 0
+int dsac_e_flight_rebounced_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_times_alloc_mem(void);
+int dsac_e_flight_rebounced_times_init_mem(int mem);
+void dsac_e_flight_rebounced_times_free_mem(int mem);
+int dsac_e_flight_rebounced_times_checkout(void);
+void dsac_e_flight_rebounced_times_release(int mem);
+void dsac_e_flight_rebounced_times_incref(void);
+void dsac_e_flight_rebounced_times_decref(void);
+casadi_int dsac_e_flight_rebounced_times_n_in(void);
+casadi_int dsac_e_flight_rebounced_times_n_out(void);
+casadi_real dsac_e_flight_rebounced_times_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_times_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_times_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_times_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_times_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_times_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_times_SZ_ARG 1
+#define dsac_e_flight_rebounced_times_SZ_RES 1
+#define dsac_e_flight_rebounced_times_SZ_IW 0
+#define dsac_e_flight_rebounced_times_SZ_W 0
+int dsac_e_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_rebounced_enabled_alloc_mem(void);
+int dsac_e_flight_rebounced_enabled_init_mem(int mem);
+void dsac_e_flight_rebounced_enabled_free_mem(int mem);
+int dsac_e_flight_rebounced_enabled_checkout(void);
+void dsac_e_flight_rebounced_enabled_release(int mem);
+void dsac_e_flight_rebounced_enabled_incref(void);
+void dsac_e_flight_rebounced_enabled_decref(void);
+casadi_int dsac_e_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_e_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_e_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_e_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_e_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_e_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_e_flight_rebounced_enabled_SZ_RES 1
+#define dsac_e_flight_rebounced_enabled_SZ_IW 0
+#define dsac_e_flight_rebounced_enabled_SZ_W 0
 int dsac_e_guard_body_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_body_touches_far_wall_in_flight_jac_alloc_mem(void);
 int dsac_e_guard_body_touches_far_wall_in_flight_jac_init_mem(int mem);
@@ -1067,6 +1256,27 @@ int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_work_bytes(casadi_i
 #define dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_SZ_RES 1
 #define dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_SZ_IW 0
 #define dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_incref(void);
+void dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_body_touches_far_wall_in_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_body_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_body_touches_far_wall_in_stance_jac_alloc_mem(void);
 int dsac_e_guard_body_touches_far_wall_in_stance_jac_init_mem(int mem);
@@ -1172,6 +1382,27 @@ int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_work_bytes(casa
 #define dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_SZ_RES 1
 #define dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_SZ_IW 0
 #define dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_incref(void);
+void dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_alloc_mem(void);
 int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_init_mem(int mem);
@@ -1256,27 +1487,6 @@ int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define dsac_e_guard_fall_back_jac_SZ_RES 1
 #define dsac_e_guard_fall_back_jac_SZ_IW 0
 #define dsac_e_guard_fall_back_jac_SZ_W 0
-int dsac_e_guard_fall_back_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int dsac_e_guard_fall_back_flight_bounced_jac_alloc_mem(void);
-int dsac_e_guard_fall_back_flight_bounced_jac_init_mem(int mem);
-void dsac_e_guard_fall_back_flight_bounced_jac_free_mem(int mem);
-int dsac_e_guard_fall_back_flight_bounced_jac_checkout(void);
-void dsac_e_guard_fall_back_flight_bounced_jac_release(int mem);
-void dsac_e_guard_fall_back_flight_bounced_jac_incref(void);
-void dsac_e_guard_fall_back_flight_bounced_jac_decref(void);
-casadi_int dsac_e_guard_fall_back_flight_bounced_jac_n_in(void);
-casadi_int dsac_e_guard_fall_back_flight_bounced_jac_n_out(void);
-casadi_real dsac_e_guard_fall_back_flight_bounced_jac_default_in(casadi_int i);
-const char* dsac_e_guard_fall_back_flight_bounced_jac_name_in(casadi_int i);
-const char* dsac_e_guard_fall_back_flight_bounced_jac_name_out(casadi_int i);
-const casadi_int* dsac_e_guard_fall_back_flight_bounced_jac_sparsity_in(casadi_int i);
-const casadi_int* dsac_e_guard_fall_back_flight_bounced_jac_sparsity_out(casadi_int i);
-int dsac_e_guard_fall_back_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int dsac_e_guard_fall_back_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define dsac_e_guard_fall_back_flight_bounced_jac_SZ_ARG 2
-#define dsac_e_guard_fall_back_flight_bounced_jac_SZ_RES 1
-#define dsac_e_guard_fall_back_flight_bounced_jac_SZ_IW 0
-#define dsac_e_guard_fall_back_flight_bounced_jac_SZ_W 0
 int dsac_e_guard_hinge_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_alloc_mem(void);
 int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_init_mem(int mem);
@@ -1319,6 +1529,27 @@ int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_work_bytes(casadi_
 #define dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_SZ_RES 1
 #define dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_SZ_IW 0
 #define dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_incref(void);
+void dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_hinge_touches_far_wall_in_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_hinge_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_alloc_mem(void);
 int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_init_mem(int mem);
@@ -1424,6 +1655,27 @@ int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_work_bytes(cas
 #define dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_SZ_RES 1
 #define dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_SZ_IW 0
 #define dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_incref(void);
+void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_alloc_mem(void);
 int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_init_mem(int mem);
@@ -1676,6 +1928,69 @@ int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casa
 #define dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_incref(void);
+void dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
 int dsac_e_guard_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
@@ -1802,6 +2117,69 @@ int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casa
 #define dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_incref(void);
+void dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
 int dsac_e_guard_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
@@ -1928,6 +2306,69 @@ int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casa
 #define dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_incref(void);
+void dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
 int dsac_e_guard_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
@@ -2054,6 +2495,69 @@ int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casa
 #define dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_incref(void);
+void dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_bounces_slide_neg_jac_alloc_mem(void);
 int dsac_e_guard_impact_bounces_slide_neg_jac_init_mem(int mem);
@@ -2180,6 +2684,69 @@ int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_i
 #define dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_bounces_slide_neg_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_incref(void);
+void dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_bounces_slide_neg_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_bounces_slide_pos_jac_alloc_mem(void);
 int dsac_e_guard_impact_bounces_slide_pos_jac_init_mem(int mem);
@@ -2306,6 +2873,69 @@ int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_i
 #define dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_bounces_slide_pos_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_incref(void);
+void dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_bounces_slide_pos_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_bounces_stick_c_jac_alloc_mem(void);
 int dsac_e_guard_impact_bounces_stick_c_jac_init_mem(int mem);
@@ -2432,6 +3062,69 @@ int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_bounces_stick_c_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_bounces_stick_c_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_bounces_stick_c_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_bounces_stick_c_flight_rebounced_incref(void);
+void dsac_e_reset_impact_bounces_stick_c_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_stick_c_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_stick_c_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_stick_c_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_stick_c_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_stick_c_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_stick_c_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_stick_c_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_bounces_stick_c_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_bounces_stick_c_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_bounces_stick_c_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_bounces_stick_r_jac_alloc_mem(void);
 int dsac_e_guard_impact_bounces_stick_r_jac_init_mem(int mem);
@@ -2558,6 +3251,69 @@ int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_bounces_stick_r_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_bounces_stick_r_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_bounces_stick_r_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_bounces_stick_r_flight_rebounced_incref(void);
+void dsac_e_reset_impact_bounces_stick_r_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_stick_r_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_stick_r_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_stick_r_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_stick_r_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_stick_r_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_stick_r_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_stick_r_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_bounces_stick_r_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_bounces_stick_r_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_bounces_stick_r_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_flight_bounced_jac_alloc_mem(void);
 int dsac_e_guard_impact_flight_bounced_jac_init_mem(int mem);
@@ -2621,6 +3377,69 @@ int dsac_e_reset_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi
 #define dsac_e_reset_impact_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_flight_rebounced_incref(void);
+void dsac_e_reset_impact_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_pulls_jac_alloc_mem(void);
 int dsac_e_guard_impact_pulls_jac_init_mem(int mem);
@@ -2663,6 +3482,27 @@ int dsac_e_guard_impact_pulls_flight_bounced_jac_work_bytes(casadi_int *sz_arg, 
 #define dsac_e_guard_impact_pulls_flight_bounced_jac_SZ_RES 1
 #define dsac_e_guard_impact_pulls_flight_bounced_jac_SZ_IW 0
 #define dsac_e_guard_impact_pulls_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_pulls_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_pulls_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_pulls_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_pulls_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_pulls_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_pulls_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_pulls_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_pulls_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_pulls_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_pulls_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_pulls_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_pulls_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_pulls_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_pulls_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_pulls_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_pulls_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_pulls_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_pulls_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_pulls_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_pulls_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_pulls_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_slip_neg_jac_alloc_mem(void);
 int dsac_e_guard_impact_slip_neg_jac_init_mem(int mem);
@@ -2789,6 +3629,69 @@ int dsac_e_reset_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_ar
 #define dsac_e_reset_impact_slip_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_slip_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_slip_neg_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_slip_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_slip_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_slip_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_slip_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_slip_neg_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_slip_neg_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_slip_neg_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_slip_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_slip_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_slip_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_slip_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_slip_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_slip_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_slip_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_slip_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_slip_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_slip_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_slip_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_slip_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_slip_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_slip_neg_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_slip_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_slip_neg_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_slip_neg_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_slip_neg_flight_rebounced_incref(void);
+void dsac_e_reset_impact_slip_neg_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_slip_neg_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_slip_neg_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_slip_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_slip_neg_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_slip_neg_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_slip_neg_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_slip_neg_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_slip_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_slip_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_slip_neg_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_slip_neg_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_slip_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_slip_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_slip_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_slip_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_slip_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_slip_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_slip_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_slip_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_slip_neg_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_slip_neg_reverses_jac_alloc_mem(void);
 int dsac_e_guard_impact_slip_neg_reverses_jac_init_mem(int mem);
@@ -2915,6 +3818,69 @@ int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_i
 #define dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_slip_neg_reverses_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_incref(void);
+void dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_slip_neg_reverses_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_slip_pos_jac_alloc_mem(void);
 int dsac_e_guard_impact_slip_pos_jac_init_mem(int mem);
@@ -3041,6 +4007,69 @@ int dsac_e_reset_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_ar
 #define dsac_e_reset_impact_slip_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_slip_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_slip_pos_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_slip_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_slip_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_slip_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_slip_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_slip_pos_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_slip_pos_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_slip_pos_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_slip_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_slip_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_slip_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_slip_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_slip_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_slip_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_slip_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_slip_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_slip_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_slip_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_slip_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_slip_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_slip_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_slip_pos_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_slip_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_slip_pos_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_slip_pos_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_slip_pos_flight_rebounced_incref(void);
+void dsac_e_reset_impact_slip_pos_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_slip_pos_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_slip_pos_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_slip_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_slip_pos_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_slip_pos_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_slip_pos_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_slip_pos_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_slip_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_slip_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_slip_pos_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_slip_pos_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_slip_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_slip_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_slip_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_slip_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_slip_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_slip_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_slip_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_slip_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_slip_pos_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_impact_slip_pos_reverses_jac_alloc_mem(void);
 int dsac_e_guard_impact_slip_pos_reverses_jac_init_mem(int mem);
@@ -3167,6 +4196,69 @@ int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_i
 #define dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_RES 1
 #define dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_IW 0
 #define dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_W 0
+int dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_incref(void);
+void dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_impact_slip_pos_reverses_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_checkout(void);
+void dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_release(int mem);
+void dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_incref(void);
+void dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_SZ_W 0
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_incref(void);
+void dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_impact_slip_pos_reverses_flight_rebounced_jac_SZ_W 0
 int dsac_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_motor_phase_jac_alloc_mem(void);
 int dsac_e_guard_motor_phase_jac_init_mem(int mem);
@@ -3545,6 +4637,1686 @@ int dsac_e_reset_release_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casa
 #define dsac_e_reset_release_stance_slip_pos_jac_SZ_RES 1
 #define dsac_e_reset_release_stance_slip_pos_jac_SZ_IW 0
 #define dsac_e_reset_release_stance_slip_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_jac_checkout(void);
+void dsac_e_guard_return_impact_jac_release(int mem);
+void dsac_e_guard_return_impact_jac_incref(void);
+void dsac_e_guard_return_impact_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_jac_SZ_W 0
+int dsac_e_reset_return_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_alloc_mem(void);
+int dsac_e_reset_return_impact_init_mem(int mem);
+void dsac_e_reset_return_impact_free_mem(int mem);
+int dsac_e_reset_return_impact_checkout(void);
+void dsac_e_reset_return_impact_release(int mem);
+void dsac_e_reset_return_impact_incref(void);
+void dsac_e_reset_return_impact_decref(void);
+casadi_int dsac_e_reset_return_impact_n_in(void);
+casadi_int dsac_e_reset_return_impact_n_out(void);
+casadi_real dsac_e_reset_return_impact_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_SZ_ARG 2
+#define dsac_e_reset_return_impact_SZ_RES 1
+#define dsac_e_reset_return_impact_SZ_IW 0
+#define dsac_e_reset_return_impact_SZ_W 0
+int dsac_e_reset_return_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_jac_checkout(void);
+void dsac_e_reset_return_impact_jac_release(int mem);
+void dsac_e_reset_return_impact_jac_incref(void);
+void dsac_e_reset_return_impact_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_jac_SZ_W 0
+int dsac_e_guard_return_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_incref(void);
+void dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_e_reset_return_impact_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_c_neg_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_checkout(void);
+void dsac_e_reset_return_impact_bounces_reverse_c_neg_release(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_c_neg_incref(void);
+void dsac_e_reset_return_impact_bounces_reverse_c_neg_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_c_neg_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_c_neg_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_reverse_c_neg_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_c_neg_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_c_neg_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_c_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_c_neg_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_reverse_c_neg_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_reverse_c_neg_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_reverse_c_neg_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_reverse_c_neg_SZ_W 0
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_incref(void);
+void dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_e_guard_return_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_incref(void);
+void dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_e_reset_return_impact_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_c_pos_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_checkout(void);
+void dsac_e_reset_return_impact_bounces_reverse_c_pos_release(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_c_pos_incref(void);
+void dsac_e_reset_return_impact_bounces_reverse_c_pos_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_c_pos_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_c_pos_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_reverse_c_pos_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_c_pos_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_c_pos_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_c_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_c_pos_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_reverse_c_pos_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_reverse_c_pos_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_reverse_c_pos_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_reverse_c_pos_SZ_W 0
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_incref(void);
+void dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_incref(void);
+void dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_e_reset_return_impact_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_r_neg_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_checkout(void);
+void dsac_e_reset_return_impact_bounces_reverse_r_neg_release(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_r_neg_incref(void);
+void dsac_e_reset_return_impact_bounces_reverse_r_neg_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_r_neg_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_r_neg_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_reverse_r_neg_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_r_neg_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_r_neg_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_r_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_r_neg_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_reverse_r_neg_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_reverse_r_neg_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_reverse_r_neg_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_reverse_r_neg_SZ_W 0
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_incref(void);
+void dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_e_guard_return_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_incref(void);
+void dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_e_reset_return_impact_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_r_pos_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_checkout(void);
+void dsac_e_reset_return_impact_bounces_reverse_r_pos_release(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_r_pos_incref(void);
+void dsac_e_reset_return_impact_bounces_reverse_r_pos_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_r_pos_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_r_pos_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_reverse_r_pos_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_r_pos_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_r_pos_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_r_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_r_pos_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_reverse_r_pos_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_reverse_r_pos_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_reverse_r_pos_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_reverse_r_pos_SZ_W 0
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_incref(void);
+void dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_bounces_slide_neg_jac_checkout(void);
+void dsac_e_guard_return_impact_bounces_slide_neg_jac_release(int mem);
+void dsac_e_guard_return_impact_bounces_slide_neg_jac_incref(void);
+void dsac_e_guard_return_impact_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_bounces_slide_neg_jac_SZ_W 0
+int dsac_e_reset_return_impact_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_slide_neg_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_slide_neg_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_slide_neg_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_slide_neg_checkout(void);
+void dsac_e_reset_return_impact_bounces_slide_neg_release(int mem);
+void dsac_e_reset_return_impact_bounces_slide_neg_incref(void);
+void dsac_e_reset_return_impact_bounces_slide_neg_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_slide_neg_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_slide_neg_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_slide_neg_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_slide_neg_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_slide_neg_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_slide_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_slide_neg_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_slide_neg_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_slide_neg_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_slide_neg_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_slide_neg_SZ_W 0
+int dsac_e_reset_return_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_slide_neg_jac_checkout(void);
+void dsac_e_reset_return_impact_bounces_slide_neg_jac_release(int mem);
+void dsac_e_reset_return_impact_bounces_slide_neg_jac_incref(void);
+void dsac_e_reset_return_impact_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_slide_neg_jac_SZ_W 0
+int dsac_e_guard_return_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_bounces_slide_pos_jac_checkout(void);
+void dsac_e_guard_return_impact_bounces_slide_pos_jac_release(int mem);
+void dsac_e_guard_return_impact_bounces_slide_pos_jac_incref(void);
+void dsac_e_guard_return_impact_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_bounces_slide_pos_jac_SZ_W 0
+int dsac_e_reset_return_impact_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_slide_pos_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_slide_pos_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_slide_pos_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_slide_pos_checkout(void);
+void dsac_e_reset_return_impact_bounces_slide_pos_release(int mem);
+void dsac_e_reset_return_impact_bounces_slide_pos_incref(void);
+void dsac_e_reset_return_impact_bounces_slide_pos_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_slide_pos_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_slide_pos_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_slide_pos_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_slide_pos_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_slide_pos_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_slide_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_slide_pos_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_slide_pos_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_slide_pos_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_slide_pos_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_slide_pos_SZ_W 0
+int dsac_e_reset_return_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_slide_pos_jac_checkout(void);
+void dsac_e_reset_return_impact_bounces_slide_pos_jac_release(int mem);
+void dsac_e_reset_return_impact_bounces_slide_pos_jac_incref(void);
+void dsac_e_reset_return_impact_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_slide_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_bounces_stick_c_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_bounces_stick_c_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_bounces_stick_c_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_bounces_stick_c_jac_checkout(void);
+void dsac_e_guard_return_impact_bounces_stick_c_jac_release(int mem);
+void dsac_e_guard_return_impact_bounces_stick_c_jac_incref(void);
+void dsac_e_guard_return_impact_bounces_stick_c_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_bounces_stick_c_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_bounces_stick_c_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_bounces_stick_c_jac_SZ_W 0
+int dsac_e_reset_return_impact_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_stick_c_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_stick_c_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_stick_c_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_stick_c_checkout(void);
+void dsac_e_reset_return_impact_bounces_stick_c_release(int mem);
+void dsac_e_reset_return_impact_bounces_stick_c_incref(void);
+void dsac_e_reset_return_impact_bounces_stick_c_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_stick_c_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_stick_c_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_stick_c_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_stick_c_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_stick_c_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_stick_c_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_stick_c_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_stick_c_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_stick_c_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_stick_c_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_stick_c_SZ_W 0
+int dsac_e_reset_return_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_stick_c_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_stick_c_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_stick_c_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_stick_c_jac_checkout(void);
+void dsac_e_reset_return_impact_bounces_stick_c_jac_release(int mem);
+void dsac_e_reset_return_impact_bounces_stick_c_jac_incref(void);
+void dsac_e_reset_return_impact_bounces_stick_c_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_stick_c_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_stick_c_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_stick_c_jac_SZ_W 0
+int dsac_e_guard_return_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_bounces_stick_r_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_bounces_stick_r_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_bounces_stick_r_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_bounces_stick_r_jac_checkout(void);
+void dsac_e_guard_return_impact_bounces_stick_r_jac_release(int mem);
+void dsac_e_guard_return_impact_bounces_stick_r_jac_incref(void);
+void dsac_e_guard_return_impact_bounces_stick_r_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_bounces_stick_r_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_bounces_stick_r_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_bounces_stick_r_jac_SZ_W 0
+int dsac_e_reset_return_impact_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_stick_r_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_stick_r_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_stick_r_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_stick_r_checkout(void);
+void dsac_e_reset_return_impact_bounces_stick_r_release(int mem);
+void dsac_e_reset_return_impact_bounces_stick_r_incref(void);
+void dsac_e_reset_return_impact_bounces_stick_r_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_stick_r_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_stick_r_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_stick_r_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_stick_r_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_stick_r_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_stick_r_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_stick_r_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_stick_r_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_stick_r_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_stick_r_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_stick_r_SZ_W 0
+int dsac_e_reset_return_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_bounces_stick_r_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_bounces_stick_r_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_bounces_stick_r_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_bounces_stick_r_jac_checkout(void);
+void dsac_e_reset_return_impact_bounces_stick_r_jac_release(int mem);
+void dsac_e_reset_return_impact_bounces_stick_r_jac_incref(void);
+void dsac_e_reset_return_impact_bounces_stick_r_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_bounces_stick_r_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_bounces_stick_r_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_bounces_stick_r_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_pulls_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_pulls_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_pulls_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_pulls_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_pulls_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_pulls_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_pulls_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_pulls_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_pulls_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_pulls_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_pulls_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_pulls_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_pulls_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_pulls_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_pulls_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_pulls_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_pulls_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_pulls_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_pulls_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_pulls_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_slip_neg_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_neg_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_neg_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_slip_neg_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_neg_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_neg_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_slip_pos_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_pos_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_pos_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_slip_pos_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_pos_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_pos_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_checkout(void);
+void dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_release(int mem);
+void dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_incref(void);
+void dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_SZ_W 0
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_checkout(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_release(int mem);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_incref(void);
+void dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_W 0
+int dsac_e_guard_return_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_pulls_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_pulls_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_pulls_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_pulls_jac_checkout(void);
+void dsac_e_guard_return_impact_pulls_jac_release(int mem);
+void dsac_e_guard_return_impact_pulls_jac_incref(void);
+void dsac_e_guard_return_impact_pulls_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_pulls_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_pulls_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_pulls_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_pulls_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_pulls_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_pulls_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_pulls_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_pulls_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_pulls_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_pulls_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_pulls_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_pulls_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_pulls_jac_SZ_W 0
+int dsac_e_guard_return_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_slip_neg_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_slip_neg_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_slip_neg_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_slip_neg_jac_checkout(void);
+void dsac_e_guard_return_impact_slip_neg_jac_release(int mem);
+void dsac_e_guard_return_impact_slip_neg_jac_incref(void);
+void dsac_e_guard_return_impact_slip_neg_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_slip_neg_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_slip_neg_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_slip_neg_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_slip_neg_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_slip_neg_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_slip_neg_jac_SZ_W 0
+int dsac_e_reset_return_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_slip_neg_alloc_mem(void);
+int dsac_e_reset_return_impact_slip_neg_init_mem(int mem);
+void dsac_e_reset_return_impact_slip_neg_free_mem(int mem);
+int dsac_e_reset_return_impact_slip_neg_checkout(void);
+void dsac_e_reset_return_impact_slip_neg_release(int mem);
+void dsac_e_reset_return_impact_slip_neg_incref(void);
+void dsac_e_reset_return_impact_slip_neg_decref(void);
+casadi_int dsac_e_reset_return_impact_slip_neg_n_in(void);
+casadi_int dsac_e_reset_return_impact_slip_neg_n_out(void);
+casadi_real dsac_e_reset_return_impact_slip_neg_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_neg_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_neg_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_slip_neg_SZ_ARG 2
+#define dsac_e_reset_return_impact_slip_neg_SZ_RES 1
+#define dsac_e_reset_return_impact_slip_neg_SZ_IW 0
+#define dsac_e_reset_return_impact_slip_neg_SZ_W 0
+int dsac_e_reset_return_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_slip_neg_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_slip_neg_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_slip_neg_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_slip_neg_jac_checkout(void);
+void dsac_e_reset_return_impact_slip_neg_jac_release(int mem);
+void dsac_e_reset_return_impact_slip_neg_jac_incref(void);
+void dsac_e_reset_return_impact_slip_neg_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_slip_neg_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_slip_neg_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_slip_neg_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_slip_neg_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_slip_neg_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_slip_neg_jac_SZ_W 0
+int dsac_e_guard_return_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_slip_neg_reverses_jac_checkout(void);
+void dsac_e_guard_return_impact_slip_neg_reverses_jac_release(int mem);
+void dsac_e_guard_return_impact_slip_neg_reverses_jac_incref(void);
+void dsac_e_guard_return_impact_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_slip_neg_reverses_jac_SZ_W 0
+int dsac_e_reset_return_impact_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_slip_neg_reverses_alloc_mem(void);
+int dsac_e_reset_return_impact_slip_neg_reverses_init_mem(int mem);
+void dsac_e_reset_return_impact_slip_neg_reverses_free_mem(int mem);
+int dsac_e_reset_return_impact_slip_neg_reverses_checkout(void);
+void dsac_e_reset_return_impact_slip_neg_reverses_release(int mem);
+void dsac_e_reset_return_impact_slip_neg_reverses_incref(void);
+void dsac_e_reset_return_impact_slip_neg_reverses_decref(void);
+casadi_int dsac_e_reset_return_impact_slip_neg_reverses_n_in(void);
+casadi_int dsac_e_reset_return_impact_slip_neg_reverses_n_out(void);
+casadi_real dsac_e_reset_return_impact_slip_neg_reverses_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_neg_reverses_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_neg_reverses_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_slip_neg_reverses_SZ_ARG 2
+#define dsac_e_reset_return_impact_slip_neg_reverses_SZ_RES 1
+#define dsac_e_reset_return_impact_slip_neg_reverses_SZ_IW 0
+#define dsac_e_reset_return_impact_slip_neg_reverses_SZ_W 0
+int dsac_e_reset_return_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_slip_neg_reverses_jac_checkout(void);
+void dsac_e_reset_return_impact_slip_neg_reverses_jac_release(int mem);
+void dsac_e_reset_return_impact_slip_neg_reverses_jac_incref(void);
+void dsac_e_reset_return_impact_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_slip_neg_reverses_jac_SZ_W 0
+int dsac_e_guard_return_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_slip_pos_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_slip_pos_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_slip_pos_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_slip_pos_jac_checkout(void);
+void dsac_e_guard_return_impact_slip_pos_jac_release(int mem);
+void dsac_e_guard_return_impact_slip_pos_jac_incref(void);
+void dsac_e_guard_return_impact_slip_pos_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_slip_pos_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_slip_pos_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_slip_pos_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_slip_pos_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_slip_pos_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_slip_pos_jac_SZ_W 0
+int dsac_e_reset_return_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_slip_pos_alloc_mem(void);
+int dsac_e_reset_return_impact_slip_pos_init_mem(int mem);
+void dsac_e_reset_return_impact_slip_pos_free_mem(int mem);
+int dsac_e_reset_return_impact_slip_pos_checkout(void);
+void dsac_e_reset_return_impact_slip_pos_release(int mem);
+void dsac_e_reset_return_impact_slip_pos_incref(void);
+void dsac_e_reset_return_impact_slip_pos_decref(void);
+casadi_int dsac_e_reset_return_impact_slip_pos_n_in(void);
+casadi_int dsac_e_reset_return_impact_slip_pos_n_out(void);
+casadi_real dsac_e_reset_return_impact_slip_pos_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_pos_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_pos_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_slip_pos_SZ_ARG 2
+#define dsac_e_reset_return_impact_slip_pos_SZ_RES 1
+#define dsac_e_reset_return_impact_slip_pos_SZ_IW 0
+#define dsac_e_reset_return_impact_slip_pos_SZ_W 0
+int dsac_e_reset_return_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_slip_pos_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_slip_pos_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_slip_pos_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_slip_pos_jac_checkout(void);
+void dsac_e_reset_return_impact_slip_pos_jac_release(int mem);
+void dsac_e_reset_return_impact_slip_pos_jac_incref(void);
+void dsac_e_reset_return_impact_slip_pos_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_slip_pos_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_slip_pos_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_slip_pos_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_slip_pos_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_slip_pos_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_slip_pos_jac_SZ_W 0
+int dsac_e_guard_return_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_return_impact_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_e_guard_return_impact_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_e_guard_return_impact_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_e_guard_return_impact_slip_pos_reverses_jac_checkout(void);
+void dsac_e_guard_return_impact_slip_pos_reverses_jac_release(int mem);
+void dsac_e_guard_return_impact_slip_pos_reverses_jac_incref(void);
+void dsac_e_guard_return_impact_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_e_guard_return_impact_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_e_guard_return_impact_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_e_guard_return_impact_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_e_guard_return_impact_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_e_guard_return_impact_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_return_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_return_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_return_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_return_impact_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_e_guard_return_impact_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_e_guard_return_impact_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_e_guard_return_impact_slip_pos_reverses_jac_SZ_W 0
+int dsac_e_reset_return_impact_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_slip_pos_reverses_alloc_mem(void);
+int dsac_e_reset_return_impact_slip_pos_reverses_init_mem(int mem);
+void dsac_e_reset_return_impact_slip_pos_reverses_free_mem(int mem);
+int dsac_e_reset_return_impact_slip_pos_reverses_checkout(void);
+void dsac_e_reset_return_impact_slip_pos_reverses_release(int mem);
+void dsac_e_reset_return_impact_slip_pos_reverses_incref(void);
+void dsac_e_reset_return_impact_slip_pos_reverses_decref(void);
+casadi_int dsac_e_reset_return_impact_slip_pos_reverses_n_in(void);
+casadi_int dsac_e_reset_return_impact_slip_pos_reverses_n_out(void);
+casadi_real dsac_e_reset_return_impact_slip_pos_reverses_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_pos_reverses_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_pos_reverses_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_slip_pos_reverses_SZ_ARG 2
+#define dsac_e_reset_return_impact_slip_pos_reverses_SZ_RES 1
+#define dsac_e_reset_return_impact_slip_pos_reverses_SZ_IW 0
+#define dsac_e_reset_return_impact_slip_pos_reverses_SZ_W 0
+int dsac_e_reset_return_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_return_impact_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_e_reset_return_impact_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_e_reset_return_impact_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_e_reset_return_impact_slip_pos_reverses_jac_checkout(void);
+void dsac_e_reset_return_impact_slip_pos_reverses_jac_release(int mem);
+void dsac_e_reset_return_impact_slip_pos_reverses_jac_incref(void);
+void dsac_e_reset_return_impact_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_e_reset_return_impact_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_e_reset_return_impact_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_e_reset_return_impact_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_e_reset_return_impact_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_return_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_return_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_return_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_return_impact_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_e_reset_return_impact_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_e_reset_return_impact_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_e_reset_return_impact_slip_pos_reverses_jac_SZ_W 0
 int dsac_e_guard_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_stance_painleve_flight_consistent_jac_alloc_mem(void);
 int dsac_e_guard_stance_painleve_flight_consistent_jac_init_mem(int mem);

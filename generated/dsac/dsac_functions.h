@@ -437,6 +437,237 @@ int dsac_flight_motor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define dsac_flight_motor_SZ_RES 2
 #define dsac_flight_motor_SZ_IW 0
 #define dsac_flight_motor_SZ_W 0
+int dsac_flight_rebounced_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_base_alloc_mem(void);
+int dsac_flight_rebounced_base_init_mem(int mem);
+void dsac_flight_rebounced_base_free_mem(int mem);
+int dsac_flight_rebounced_base_checkout(void);
+void dsac_flight_rebounced_base_release(int mem);
+void dsac_flight_rebounced_base_incref(void);
+void dsac_flight_rebounced_base_decref(void);
+casadi_int dsac_flight_rebounced_base_n_in(void);
+casadi_int dsac_flight_rebounced_base_n_out(void);
+casadi_real dsac_flight_rebounced_base_default_in(casadi_int i);
+const char* dsac_flight_rebounced_base_name_in(casadi_int i);
+const char* dsac_flight_rebounced_base_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_base_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_base_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_base_SZ_ARG 2
+#define dsac_flight_rebounced_base_SZ_RES 1
+#define dsac_flight_rebounced_base_SZ_IW 0
+#define dsac_flight_rebounced_base_SZ_W 0
+int dsac_flight_rebounced_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_bias_alloc_mem(void);
+int dsac_flight_rebounced_bias_init_mem(int mem);
+void dsac_flight_rebounced_bias_free_mem(int mem);
+int dsac_flight_rebounced_bias_checkout(void);
+void dsac_flight_rebounced_bias_release(int mem);
+void dsac_flight_rebounced_bias_incref(void);
+void dsac_flight_rebounced_bias_decref(void);
+casadi_int dsac_flight_rebounced_bias_n_in(void);
+casadi_int dsac_flight_rebounced_bias_n_out(void);
+casadi_real dsac_flight_rebounced_bias_default_in(casadi_int i);
+const char* dsac_flight_rebounced_bias_name_in(casadi_int i);
+const char* dsac_flight_rebounced_bias_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_bias_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_bias_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_bias_SZ_ARG 2
+#define dsac_flight_rebounced_bias_SZ_RES 1
+#define dsac_flight_rebounced_bias_SZ_IW 0
+#define dsac_flight_rebounced_bias_SZ_W 0
+int dsac_flight_rebounced_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_drawing_alloc_mem(void);
+int dsac_flight_rebounced_drawing_init_mem(int mem);
+void dsac_flight_rebounced_drawing_free_mem(int mem);
+int dsac_flight_rebounced_drawing_checkout(void);
+void dsac_flight_rebounced_drawing_release(int mem);
+void dsac_flight_rebounced_drawing_incref(void);
+void dsac_flight_rebounced_drawing_decref(void);
+casadi_int dsac_flight_rebounced_drawing_n_in(void);
+casadi_int dsac_flight_rebounced_drawing_n_out(void);
+casadi_real dsac_flight_rebounced_drawing_default_in(casadi_int i);
+const char* dsac_flight_rebounced_drawing_name_in(casadi_int i);
+const char* dsac_flight_rebounced_drawing_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_drawing_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_drawing_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_drawing_SZ_ARG 2
+#define dsac_flight_rebounced_drawing_SZ_RES 1
+#define dsac_flight_rebounced_drawing_SZ_IW 0
+#define dsac_flight_rebounced_drawing_SZ_W 0
+int dsac_flight_rebounced_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_energy_alloc_mem(void);
+int dsac_flight_rebounced_energy_init_mem(int mem);
+void dsac_flight_rebounced_energy_free_mem(int mem);
+int dsac_flight_rebounced_energy_checkout(void);
+void dsac_flight_rebounced_energy_release(int mem);
+void dsac_flight_rebounced_energy_incref(void);
+void dsac_flight_rebounced_energy_decref(void);
+casadi_int dsac_flight_rebounced_energy_n_in(void);
+casadi_int dsac_flight_rebounced_energy_n_out(void);
+casadi_real dsac_flight_rebounced_energy_default_in(casadi_int i);
+const char* dsac_flight_rebounced_energy_name_in(casadi_int i);
+const char* dsac_flight_rebounced_energy_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_energy_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_energy_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_energy_SZ_ARG 2
+#define dsac_flight_rebounced_energy_SZ_RES 1
+#define dsac_flight_rebounced_energy_SZ_IW 0
+#define dsac_flight_rebounced_energy_SZ_W 0
+int dsac_flight_rebounced_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_kinematics_alloc_mem(void);
+int dsac_flight_rebounced_kinematics_init_mem(int mem);
+void dsac_flight_rebounced_kinematics_free_mem(int mem);
+int dsac_flight_rebounced_kinematics_checkout(void);
+void dsac_flight_rebounced_kinematics_release(int mem);
+void dsac_flight_rebounced_kinematics_incref(void);
+void dsac_flight_rebounced_kinematics_decref(void);
+casadi_int dsac_flight_rebounced_kinematics_n_in(void);
+casadi_int dsac_flight_rebounced_kinematics_n_out(void);
+casadi_real dsac_flight_rebounced_kinematics_default_in(casadi_int i);
+const char* dsac_flight_rebounced_kinematics_name_in(casadi_int i);
+const char* dsac_flight_rebounced_kinematics_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_kinematics_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_kinematics_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_kinematics_SZ_ARG 2
+#define dsac_flight_rebounced_kinematics_SZ_RES 1
+#define dsac_flight_rebounced_kinematics_SZ_IW 0
+#define dsac_flight_rebounced_kinematics_SZ_W 0
+int dsac_flight_rebounced_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_mass_matrix_alloc_mem(void);
+int dsac_flight_rebounced_mass_matrix_init_mem(int mem);
+void dsac_flight_rebounced_mass_matrix_free_mem(int mem);
+int dsac_flight_rebounced_mass_matrix_checkout(void);
+void dsac_flight_rebounced_mass_matrix_release(int mem);
+void dsac_flight_rebounced_mass_matrix_incref(void);
+void dsac_flight_rebounced_mass_matrix_decref(void);
+casadi_int dsac_flight_rebounced_mass_matrix_n_in(void);
+casadi_int dsac_flight_rebounced_mass_matrix_n_out(void);
+casadi_real dsac_flight_rebounced_mass_matrix_default_in(casadi_int i);
+const char* dsac_flight_rebounced_mass_matrix_name_in(casadi_int i);
+const char* dsac_flight_rebounced_mass_matrix_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_mass_matrix_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_mass_matrix_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_mass_matrix_SZ_ARG 2
+#define dsac_flight_rebounced_mass_matrix_SZ_RES 1
+#define dsac_flight_rebounced_mass_matrix_SZ_IW 0
+#define dsac_flight_rebounced_mass_matrix_SZ_W 0
+int dsac_flight_rebounced_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_max_duration_alloc_mem(void);
+int dsac_flight_rebounced_max_duration_init_mem(int mem);
+void dsac_flight_rebounced_max_duration_free_mem(int mem);
+int dsac_flight_rebounced_max_duration_checkout(void);
+void dsac_flight_rebounced_max_duration_release(int mem);
+void dsac_flight_rebounced_max_duration_incref(void);
+void dsac_flight_rebounced_max_duration_decref(void);
+casadi_int dsac_flight_rebounced_max_duration_n_in(void);
+casadi_int dsac_flight_rebounced_max_duration_n_out(void);
+casadi_real dsac_flight_rebounced_max_duration_default_in(casadi_int i);
+const char* dsac_flight_rebounced_max_duration_name_in(casadi_int i);
+const char* dsac_flight_rebounced_max_duration_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_max_duration_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_max_duration_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_max_duration_SZ_ARG 1
+#define dsac_flight_rebounced_max_duration_SZ_RES 1
+#define dsac_flight_rebounced_max_duration_SZ_IW 0
+#define dsac_flight_rebounced_max_duration_SZ_W 0
+int dsac_flight_rebounced_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_motor_alloc_mem(void);
+int dsac_flight_rebounced_motor_init_mem(int mem);
+void dsac_flight_rebounced_motor_free_mem(int mem);
+int dsac_flight_rebounced_motor_checkout(void);
+void dsac_flight_rebounced_motor_release(int mem);
+void dsac_flight_rebounced_motor_incref(void);
+void dsac_flight_rebounced_motor_decref(void);
+casadi_int dsac_flight_rebounced_motor_n_in(void);
+casadi_int dsac_flight_rebounced_motor_n_out(void);
+casadi_real dsac_flight_rebounced_motor_default_in(casadi_int i);
+const char* dsac_flight_rebounced_motor_name_in(casadi_int i);
+const char* dsac_flight_rebounced_motor_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_motor_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_motor_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_motor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_motor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_motor_SZ_ARG 2
+#define dsac_flight_rebounced_motor_SZ_RES 2
+#define dsac_flight_rebounced_motor_SZ_IW 0
+#define dsac_flight_rebounced_motor_SZ_W 0
+int dsac_flight_rebounced_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_rhs_alloc_mem(void);
+int dsac_flight_rebounced_rhs_init_mem(int mem);
+void dsac_flight_rebounced_rhs_free_mem(int mem);
+int dsac_flight_rebounced_rhs_checkout(void);
+void dsac_flight_rebounced_rhs_release(int mem);
+void dsac_flight_rebounced_rhs_incref(void);
+void dsac_flight_rebounced_rhs_decref(void);
+casadi_int dsac_flight_rebounced_rhs_n_in(void);
+casadi_int dsac_flight_rebounced_rhs_n_out(void);
+casadi_real dsac_flight_rebounced_rhs_default_in(casadi_int i);
+const char* dsac_flight_rebounced_rhs_name_in(casadi_int i);
+const char* dsac_flight_rebounced_rhs_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_rhs_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_rhs_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_rhs_SZ_ARG 2
+#define dsac_flight_rebounced_rhs_SZ_RES 1
+#define dsac_flight_rebounced_rhs_SZ_IW 0
+#define dsac_flight_rebounced_rhs_SZ_W 0
+int dsac_flight_rebounced_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_rhs_nd_alloc_mem(void);
+int dsac_flight_rebounced_rhs_nd_init_mem(int mem);
+void dsac_flight_rebounced_rhs_nd_free_mem(int mem);
+int dsac_flight_rebounced_rhs_nd_checkout(void);
+void dsac_flight_rebounced_rhs_nd_release(int mem);
+void dsac_flight_rebounced_rhs_nd_incref(void);
+void dsac_flight_rebounced_rhs_nd_decref(void);
+casadi_int dsac_flight_rebounced_rhs_nd_n_in(void);
+casadi_int dsac_flight_rebounced_rhs_nd_n_out(void);
+casadi_real dsac_flight_rebounced_rhs_nd_default_in(casadi_int i);
+const char* dsac_flight_rebounced_rhs_nd_name_in(casadi_int i);
+const char* dsac_flight_rebounced_rhs_nd_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_rhs_nd_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_rhs_nd_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_rhs_nd_SZ_ARG 2
+#define dsac_flight_rebounced_rhs_nd_SZ_RES 1
+#define dsac_flight_rebounced_rhs_nd_SZ_IW 0
+#define dsac_flight_rebounced_rhs_nd_SZ_W 0
+int dsac_flight_rebounced_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_rebounced_state_scale_alloc_mem(void);
+int dsac_flight_rebounced_state_scale_init_mem(int mem);
+void dsac_flight_rebounced_state_scale_free_mem(int mem);
+int dsac_flight_rebounced_state_scale_checkout(void);
+void dsac_flight_rebounced_state_scale_release(int mem);
+void dsac_flight_rebounced_state_scale_incref(void);
+void dsac_flight_rebounced_state_scale_decref(void);
+casadi_int dsac_flight_rebounced_state_scale_n_in(void);
+casadi_int dsac_flight_rebounced_state_scale_n_out(void);
+casadi_real dsac_flight_rebounced_state_scale_default_in(casadi_int i);
+const char* dsac_flight_rebounced_state_scale_name_in(casadi_int i);
+const char* dsac_flight_rebounced_state_scale_name_out(casadi_int i);
+const casadi_int* dsac_flight_rebounced_state_scale_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_rebounced_state_scale_sparsity_out(casadi_int i);
+int dsac_flight_rebounced_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_rebounced_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_rebounced_state_scale_SZ_ARG 1
+#define dsac_flight_rebounced_state_scale_SZ_RES 1
+#define dsac_flight_rebounced_state_scale_SZ_IW 0
+#define dsac_flight_rebounced_state_scale_SZ_W 0
 int dsac_flight_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_flight_rhs_alloc_mem(void);
 int dsac_flight_rhs_init_mem(int mem);
@@ -647,6 +878,69 @@ int dsac_guard_body_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg
 #define dsac_guard_body_touches_far_wall_in_flight_jac_SZ_RES 1
 #define dsac_guard_body_touches_far_wall_in_flight_jac_SZ_IW 0
 #define dsac_guard_body_touches_far_wall_in_flight_jac_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_rebounced_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_rebounced_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_rebounced_jac_SZ_W 0
 int dsac_guard_body_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_body_touches_far_wall_in_stance_alloc_mem(void);
 int dsac_guard_body_touches_far_wall_in_stance_init_mem(int mem);
@@ -962,6 +1256,69 @@ int dsac_guard_body_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz
 #define dsac_guard_body_touches_takeoff_wall_in_flight_jac_SZ_RES 1
 #define dsac_guard_body_touches_takeoff_wall_in_flight_jac_SZ_IW 0
 #define dsac_guard_body_touches_takeoff_wall_in_flight_jac_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_rebounced_jac_SZ_W 0
 int dsac_guard_body_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_body_touches_takeoff_wall_in_stance_alloc_mem(void);
 int dsac_guard_body_touches_takeoff_wall_in_stance_init_mem(int mem);
@@ -1172,48 +1529,6 @@ int dsac_guard_fall_back_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define dsac_guard_fall_back_SZ_RES 1
 #define dsac_guard_fall_back_SZ_IW 0
 #define dsac_guard_fall_back_SZ_W 0
-int dsac_guard_fall_back_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int dsac_guard_fall_back_flight_bounced_alloc_mem(void);
-int dsac_guard_fall_back_flight_bounced_init_mem(int mem);
-void dsac_guard_fall_back_flight_bounced_free_mem(int mem);
-int dsac_guard_fall_back_flight_bounced_checkout(void);
-void dsac_guard_fall_back_flight_bounced_release(int mem);
-void dsac_guard_fall_back_flight_bounced_incref(void);
-void dsac_guard_fall_back_flight_bounced_decref(void);
-casadi_int dsac_guard_fall_back_flight_bounced_n_in(void);
-casadi_int dsac_guard_fall_back_flight_bounced_n_out(void);
-casadi_real dsac_guard_fall_back_flight_bounced_default_in(casadi_int i);
-const char* dsac_guard_fall_back_flight_bounced_name_in(casadi_int i);
-const char* dsac_guard_fall_back_flight_bounced_name_out(casadi_int i);
-const casadi_int* dsac_guard_fall_back_flight_bounced_sparsity_in(casadi_int i);
-const casadi_int* dsac_guard_fall_back_flight_bounced_sparsity_out(casadi_int i);
-int dsac_guard_fall_back_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int dsac_guard_fall_back_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define dsac_guard_fall_back_flight_bounced_SZ_ARG 2
-#define dsac_guard_fall_back_flight_bounced_SZ_RES 1
-#define dsac_guard_fall_back_flight_bounced_SZ_IW 0
-#define dsac_guard_fall_back_flight_bounced_SZ_W 0
-int dsac_guard_fall_back_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int dsac_guard_fall_back_flight_bounced_jac_alloc_mem(void);
-int dsac_guard_fall_back_flight_bounced_jac_init_mem(int mem);
-void dsac_guard_fall_back_flight_bounced_jac_free_mem(int mem);
-int dsac_guard_fall_back_flight_bounced_jac_checkout(void);
-void dsac_guard_fall_back_flight_bounced_jac_release(int mem);
-void dsac_guard_fall_back_flight_bounced_jac_incref(void);
-void dsac_guard_fall_back_flight_bounced_jac_decref(void);
-casadi_int dsac_guard_fall_back_flight_bounced_jac_n_in(void);
-casadi_int dsac_guard_fall_back_flight_bounced_jac_n_out(void);
-casadi_real dsac_guard_fall_back_flight_bounced_jac_default_in(casadi_int i);
-const char* dsac_guard_fall_back_flight_bounced_jac_name_in(casadi_int i);
-const char* dsac_guard_fall_back_flight_bounced_jac_name_out(casadi_int i);
-const casadi_int* dsac_guard_fall_back_flight_bounced_jac_sparsity_in(casadi_int i);
-const casadi_int* dsac_guard_fall_back_flight_bounced_jac_sparsity_out(casadi_int i);
-int dsac_guard_fall_back_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int dsac_guard_fall_back_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define dsac_guard_fall_back_flight_bounced_jac_SZ_ARG 2
-#define dsac_guard_fall_back_flight_bounced_jac_SZ_RES 1
-#define dsac_guard_fall_back_flight_bounced_jac_SZ_IW 0
-#define dsac_guard_fall_back_flight_bounced_jac_SZ_W 0
 int dsac_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_fall_back_jac_alloc_mem(void);
 int dsac_guard_fall_back_jac_init_mem(int mem);
@@ -1361,6 +1676,69 @@ int dsac_guard_hinge_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_ar
 #define dsac_guard_hinge_touches_far_wall_in_flight_jac_SZ_RES 1
 #define dsac_guard_hinge_touches_far_wall_in_flight_jac_SZ_IW 0
 #define dsac_guard_hinge_touches_far_wall_in_flight_jac_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_rebounced_jac_SZ_W 0
 int dsac_guard_hinge_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_hinge_touches_far_wall_in_stance_alloc_mem(void);
 int dsac_guard_hinge_touches_far_wall_in_stance_init_mem(int mem);
@@ -1676,6 +2054,69 @@ int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *s
 #define dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_SZ_RES 1
 #define dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_SZ_IW 0
 #define dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_rebounced_jac_SZ_W 0
 int dsac_guard_hinge_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_hinge_touches_takeoff_wall_in_stance_alloc_mem(void);
 int dsac_guard_hinge_touches_takeoff_wall_in_stance_init_mem(int mem);
@@ -1991,6 +2432,69 @@ int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casadi
 #define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_bounces_reverse_c_neg_jac_alloc_mem(void);
 int dsac_guard_impact_bounces_reverse_c_neg_jac_init_mem(int mem);
@@ -2117,6 +2621,69 @@ int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casadi
 #define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
 int dsac_guard_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
@@ -2243,6 +2810,69 @@ int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casadi
 #define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
 int dsac_guard_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
@@ -2369,6 +2999,69 @@ int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casadi
 #define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
 int dsac_guard_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
@@ -2495,6 +3188,69 @@ int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_incref(void);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_bounces_slide_neg_jac_alloc_mem(void);
 int dsac_guard_impact_bounces_slide_neg_jac_init_mem(int mem);
@@ -2621,6 +3377,69 @@ int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_incref(void);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_bounces_slide_pos_jac_alloc_mem(void);
 int dsac_guard_impact_bounces_slide_pos_jac_init_mem(int mem);
@@ -2747,6 +3566,69 @@ int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int *
 #define dsac_guard_impact_bounces_stick_c_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_bounces_stick_c_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_bounces_stick_c_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_stick_c_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_checkout(void);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_release(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_incref(void);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_SZ_W 0
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_bounces_stick_c_jac_alloc_mem(void);
 int dsac_guard_impact_bounces_stick_c_jac_init_mem(int mem);
@@ -2873,6 +3755,69 @@ int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int *
 #define dsac_guard_impact_bounces_stick_r_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_bounces_stick_r_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_bounces_stick_r_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_stick_r_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_checkout(void);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_release(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_incref(void);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_SZ_W 0
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_bounces_stick_r_jac_alloc_mem(void);
 int dsac_guard_impact_bounces_stick_r_jac_init_mem(int mem);
@@ -2978,6 +3923,69 @@ int dsac_guard_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_i
 #define dsac_guard_impact_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_flight_rebounced_checkout(void);
+void dsac_guard_impact_flight_rebounced_release(int mem);
+void dsac_guard_impact_flight_rebounced_incref(void);
+void dsac_guard_impact_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_flight_rebounced_SZ_W 0
+int dsac_guard_impact_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_jac_alloc_mem(void);
 int dsac_guard_impact_jac_init_mem(int mem);
@@ -3104,6 +4112,69 @@ int dsac_guard_impact_pulls_flight_bounced_jac_work_bytes(casadi_int *sz_arg, ca
 #define dsac_guard_impact_pulls_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_pulls_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_pulls_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_pulls_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_pulls_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_pulls_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_pulls_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_pulls_flight_rebounced_checkout(void);
+void dsac_guard_impact_pulls_flight_rebounced_release(int mem);
+void dsac_guard_impact_pulls_flight_rebounced_incref(void);
+void dsac_guard_impact_pulls_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_pulls_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_pulls_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_pulls_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_pulls_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_pulls_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_pulls_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_pulls_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_pulls_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_pulls_flight_rebounced_SZ_W 0
+int dsac_guard_impact_pulls_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_pulls_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_pulls_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_pulls_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_pulls_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_pulls_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_pulls_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_pulls_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_pulls_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_pulls_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_pulls_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_pulls_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_pulls_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_pulls_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_pulls_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_pulls_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_pulls_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_pulls_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_pulls_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_pulls_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_pulls_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_pulls_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_pulls_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_pulls_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_pulls_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_pulls_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_pulls_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_pulls_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_pulls_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_pulls_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_pulls_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_pulls_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_pulls_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_pulls_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_pulls_jac_alloc_mem(void);
 int dsac_guard_impact_pulls_jac_init_mem(int mem);
@@ -3230,6 +4301,69 @@ int dsac_guard_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg,
 #define dsac_guard_impact_slip_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_slip_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_slip_neg_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_slip_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_slip_neg_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_slip_neg_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_slip_neg_flight_rebounced_checkout(void);
+void dsac_guard_impact_slip_neg_flight_rebounced_release(int mem);
+void dsac_guard_impact_slip_neg_flight_rebounced_incref(void);
+void dsac_guard_impact_slip_neg_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_slip_neg_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_slip_neg_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_slip_neg_flight_rebounced_SZ_W 0
+int dsac_guard_impact_slip_neg_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_neg_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_neg_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_neg_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_slip_neg_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_slip_neg_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_slip_neg_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_neg_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_neg_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_neg_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_slip_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_slip_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_slip_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_slip_neg_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_slip_neg_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_slip_neg_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_slip_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_slip_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_slip_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_slip_neg_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_slip_neg_jac_alloc_mem(void);
 int dsac_guard_impact_slip_neg_jac_init_mem(int mem);
@@ -3356,6 +4490,69 @@ int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_incref(void);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_slip_neg_reverses_jac_alloc_mem(void);
 int dsac_guard_impact_slip_neg_reverses_jac_init_mem(int mem);
@@ -3482,6 +4679,69 @@ int dsac_guard_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg,
 #define dsac_guard_impact_slip_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_slip_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_slip_pos_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_slip_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_slip_pos_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_slip_pos_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_slip_pos_flight_rebounced_checkout(void);
+void dsac_guard_impact_slip_pos_flight_rebounced_release(int mem);
+void dsac_guard_impact_slip_pos_flight_rebounced_incref(void);
+void dsac_guard_impact_slip_pos_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_slip_pos_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_slip_pos_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_slip_pos_flight_rebounced_SZ_W 0
+int dsac_guard_impact_slip_pos_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_pos_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_pos_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_pos_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_slip_pos_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_slip_pos_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_slip_pos_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_pos_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_pos_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_pos_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_slip_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_slip_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_slip_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_slip_pos_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_slip_pos_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_slip_pos_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_slip_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_slip_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_slip_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_slip_pos_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_slip_pos_jac_alloc_mem(void);
 int dsac_guard_impact_slip_pos_jac_init_mem(int mem);
@@ -3608,6 +4868,69 @@ int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_SZ_RES 1
 #define dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_SZ_IW 0
 #define dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_incref(void);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_rebounced_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_rebounced_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_incref(void);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_incref(void);
+void dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_flight_rebounced_jac_SZ_W 0
 int dsac_guard_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_slip_pos_reverses_jac_alloc_mem(void);
 int dsac_guard_impact_slip_pos_reverses_jac_init_mem(int mem);
@@ -3881,6 +5204,1770 @@ int dsac_guard_release_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi
 #define dsac_guard_release_stance_slip_pos_jac_SZ_RES 1
 #define dsac_guard_release_stance_slip_pos_jac_SZ_IW 0
 #define dsac_guard_release_stance_slip_pos_jac_SZ_W 0
+int dsac_guard_return_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_alloc_mem(void);
+int dsac_guard_return_impact_init_mem(int mem);
+void dsac_guard_return_impact_free_mem(int mem);
+int dsac_guard_return_impact_checkout(void);
+void dsac_guard_return_impact_release(int mem);
+void dsac_guard_return_impact_incref(void);
+void dsac_guard_return_impact_decref(void);
+casadi_int dsac_guard_return_impact_n_in(void);
+casadi_int dsac_guard_return_impact_n_out(void);
+casadi_real dsac_guard_return_impact_default_in(casadi_int i);
+const char* dsac_guard_return_impact_name_in(casadi_int i);
+const char* dsac_guard_return_impact_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_SZ_ARG 2
+#define dsac_guard_return_impact_SZ_RES 1
+#define dsac_guard_return_impact_SZ_IW 0
+#define dsac_guard_return_impact_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_c_neg_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_c_neg_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_neg_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_c_neg_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_c_neg_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_neg_incref(void);
+void dsac_guard_return_impact_bounces_reverse_c_neg_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_neg_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_neg_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_c_neg_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_neg_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_neg_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_c_neg_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_c_neg_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_c_neg_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_c_neg_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_c_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_c_neg_enabled_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_c_neg_enabled_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_neg_enabled_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_c_neg_enabled_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_c_neg_enabled_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_neg_enabled_incref(void);
+void dsac_guard_return_impact_bounces_reverse_c_neg_enabled_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_neg_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_neg_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_c_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_c_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_c_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_c_neg_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_c_neg_enabled_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_c_neg_enabled_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_c_neg_enabled_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_neg_jac_incref(void);
+void dsac_guard_return_impact_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_c_pos_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_c_pos_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_pos_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_c_pos_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_c_pos_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_pos_incref(void);
+void dsac_guard_return_impact_bounces_reverse_c_pos_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_pos_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_pos_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_c_pos_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_pos_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_pos_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_c_pos_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_c_pos_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_c_pos_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_c_pos_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_c_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_c_pos_enabled_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_c_pos_enabled_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_pos_enabled_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_c_pos_enabled_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_c_pos_enabled_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_pos_enabled_incref(void);
+void dsac_guard_return_impact_bounces_reverse_c_pos_enabled_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_pos_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_pos_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_c_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_c_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_c_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_c_pos_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_c_pos_enabled_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_c_pos_enabled_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_c_pos_enabled_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_c_pos_jac_incref(void);
+void dsac_guard_return_impact_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_r_neg_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_r_neg_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_neg_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_r_neg_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_r_neg_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_neg_incref(void);
+void dsac_guard_return_impact_bounces_reverse_r_neg_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_neg_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_neg_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_r_neg_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_neg_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_neg_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_r_neg_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_r_neg_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_r_neg_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_r_neg_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_r_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_r_neg_enabled_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_r_neg_enabled_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_neg_enabled_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_r_neg_enabled_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_r_neg_enabled_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_neg_enabled_incref(void);
+void dsac_guard_return_impact_bounces_reverse_r_neg_enabled_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_neg_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_neg_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_r_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_r_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_r_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_r_neg_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_r_neg_enabled_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_r_neg_enabled_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_r_neg_enabled_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_neg_jac_incref(void);
+void dsac_guard_return_impact_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_r_pos_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_r_pos_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_pos_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_r_pos_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_r_pos_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_pos_incref(void);
+void dsac_guard_return_impact_bounces_reverse_r_pos_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_pos_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_pos_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_r_pos_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_pos_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_pos_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_r_pos_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_r_pos_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_r_pos_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_r_pos_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_r_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_r_pos_enabled_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_r_pos_enabled_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_pos_enabled_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_r_pos_enabled_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_r_pos_enabled_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_pos_enabled_incref(void);
+void dsac_guard_return_impact_bounces_reverse_r_pos_enabled_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_pos_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_pos_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_r_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_r_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_r_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_r_pos_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_r_pos_enabled_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_r_pos_enabled_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_r_pos_enabled_SZ_W 0
+int dsac_guard_return_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_guard_return_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_guard_return_impact_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_guard_return_impact_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_guard_return_impact_bounces_reverse_r_pos_jac_incref(void);
+void dsac_guard_return_impact_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_guard_return_impact_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_guard_return_impact_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_guard_return_impact_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_slide_neg_alloc_mem(void);
+int dsac_guard_return_impact_bounces_slide_neg_init_mem(int mem);
+void dsac_guard_return_impact_bounces_slide_neg_free_mem(int mem);
+int dsac_guard_return_impact_bounces_slide_neg_checkout(void);
+void dsac_guard_return_impact_bounces_slide_neg_release(int mem);
+void dsac_guard_return_impact_bounces_slide_neg_incref(void);
+void dsac_guard_return_impact_bounces_slide_neg_decref(void);
+casadi_int dsac_guard_return_impact_bounces_slide_neg_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_slide_neg_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_slide_neg_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_neg_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_neg_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_slide_neg_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_slide_neg_SZ_RES 1
+#define dsac_guard_return_impact_bounces_slide_neg_SZ_IW 0
+#define dsac_guard_return_impact_bounces_slide_neg_SZ_W 0
+int dsac_guard_return_impact_bounces_slide_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_slide_neg_enabled_alloc_mem(void);
+int dsac_guard_return_impact_bounces_slide_neg_enabled_init_mem(int mem);
+void dsac_guard_return_impact_bounces_slide_neg_enabled_free_mem(int mem);
+int dsac_guard_return_impact_bounces_slide_neg_enabled_checkout(void);
+void dsac_guard_return_impact_bounces_slide_neg_enabled_release(int mem);
+void dsac_guard_return_impact_bounces_slide_neg_enabled_incref(void);
+void dsac_guard_return_impact_bounces_slide_neg_enabled_decref(void);
+casadi_int dsac_guard_return_impact_bounces_slide_neg_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_slide_neg_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_slide_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_slide_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_slide_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_slide_neg_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_slide_neg_enabled_SZ_RES 1
+#define dsac_guard_return_impact_bounces_slide_neg_enabled_SZ_IW 0
+#define dsac_guard_return_impact_bounces_slide_neg_enabled_SZ_W 0
+int dsac_guard_return_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_guard_return_impact_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_guard_return_impact_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_guard_return_impact_bounces_slide_neg_jac_checkout(void);
+void dsac_guard_return_impact_bounces_slide_neg_jac_release(int mem);
+void dsac_guard_return_impact_bounces_slide_neg_jac_incref(void);
+void dsac_guard_return_impact_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_guard_return_impact_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_guard_return_impact_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_guard_return_impact_bounces_slide_neg_jac_SZ_W 0
+int dsac_guard_return_impact_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_slide_pos_alloc_mem(void);
+int dsac_guard_return_impact_bounces_slide_pos_init_mem(int mem);
+void dsac_guard_return_impact_bounces_slide_pos_free_mem(int mem);
+int dsac_guard_return_impact_bounces_slide_pos_checkout(void);
+void dsac_guard_return_impact_bounces_slide_pos_release(int mem);
+void dsac_guard_return_impact_bounces_slide_pos_incref(void);
+void dsac_guard_return_impact_bounces_slide_pos_decref(void);
+casadi_int dsac_guard_return_impact_bounces_slide_pos_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_slide_pos_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_slide_pos_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_pos_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_pos_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_slide_pos_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_slide_pos_SZ_RES 1
+#define dsac_guard_return_impact_bounces_slide_pos_SZ_IW 0
+#define dsac_guard_return_impact_bounces_slide_pos_SZ_W 0
+int dsac_guard_return_impact_bounces_slide_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_slide_pos_enabled_alloc_mem(void);
+int dsac_guard_return_impact_bounces_slide_pos_enabled_init_mem(int mem);
+void dsac_guard_return_impact_bounces_slide_pos_enabled_free_mem(int mem);
+int dsac_guard_return_impact_bounces_slide_pos_enabled_checkout(void);
+void dsac_guard_return_impact_bounces_slide_pos_enabled_release(int mem);
+void dsac_guard_return_impact_bounces_slide_pos_enabled_incref(void);
+void dsac_guard_return_impact_bounces_slide_pos_enabled_decref(void);
+casadi_int dsac_guard_return_impact_bounces_slide_pos_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_slide_pos_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_slide_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_slide_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_slide_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_slide_pos_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_slide_pos_enabled_SZ_RES 1
+#define dsac_guard_return_impact_bounces_slide_pos_enabled_SZ_IW 0
+#define dsac_guard_return_impact_bounces_slide_pos_enabled_SZ_W 0
+int dsac_guard_return_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_guard_return_impact_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_guard_return_impact_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_guard_return_impact_bounces_slide_pos_jac_checkout(void);
+void dsac_guard_return_impact_bounces_slide_pos_jac_release(int mem);
+void dsac_guard_return_impact_bounces_slide_pos_jac_incref(void);
+void dsac_guard_return_impact_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_guard_return_impact_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_guard_return_impact_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_guard_return_impact_bounces_slide_pos_jac_SZ_W 0
+int dsac_guard_return_impact_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_stick_c_alloc_mem(void);
+int dsac_guard_return_impact_bounces_stick_c_init_mem(int mem);
+void dsac_guard_return_impact_bounces_stick_c_free_mem(int mem);
+int dsac_guard_return_impact_bounces_stick_c_checkout(void);
+void dsac_guard_return_impact_bounces_stick_c_release(int mem);
+void dsac_guard_return_impact_bounces_stick_c_incref(void);
+void dsac_guard_return_impact_bounces_stick_c_decref(void);
+casadi_int dsac_guard_return_impact_bounces_stick_c_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_stick_c_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_stick_c_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_c_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_c_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_c_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_c_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_stick_c_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_stick_c_SZ_RES 1
+#define dsac_guard_return_impact_bounces_stick_c_SZ_IW 0
+#define dsac_guard_return_impact_bounces_stick_c_SZ_W 0
+int dsac_guard_return_impact_bounces_stick_c_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_stick_c_enabled_alloc_mem(void);
+int dsac_guard_return_impact_bounces_stick_c_enabled_init_mem(int mem);
+void dsac_guard_return_impact_bounces_stick_c_enabled_free_mem(int mem);
+int dsac_guard_return_impact_bounces_stick_c_enabled_checkout(void);
+void dsac_guard_return_impact_bounces_stick_c_enabled_release(int mem);
+void dsac_guard_return_impact_bounces_stick_c_enabled_incref(void);
+void dsac_guard_return_impact_bounces_stick_c_enabled_decref(void);
+casadi_int dsac_guard_return_impact_bounces_stick_c_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_stick_c_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_stick_c_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_c_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_c_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_c_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_c_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_stick_c_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_stick_c_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_stick_c_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_stick_c_enabled_SZ_RES 1
+#define dsac_guard_return_impact_bounces_stick_c_enabled_SZ_IW 0
+#define dsac_guard_return_impact_bounces_stick_c_enabled_SZ_W 0
+int dsac_guard_return_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_stick_c_jac_alloc_mem(void);
+int dsac_guard_return_impact_bounces_stick_c_jac_init_mem(int mem);
+void dsac_guard_return_impact_bounces_stick_c_jac_free_mem(int mem);
+int dsac_guard_return_impact_bounces_stick_c_jac_checkout(void);
+void dsac_guard_return_impact_bounces_stick_c_jac_release(int mem);
+void dsac_guard_return_impact_bounces_stick_c_jac_incref(void);
+void dsac_guard_return_impact_bounces_stick_c_jac_decref(void);
+casadi_int dsac_guard_return_impact_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_stick_c_jac_SZ_RES 1
+#define dsac_guard_return_impact_bounces_stick_c_jac_SZ_IW 0
+#define dsac_guard_return_impact_bounces_stick_c_jac_SZ_W 0
+int dsac_guard_return_impact_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_stick_r_alloc_mem(void);
+int dsac_guard_return_impact_bounces_stick_r_init_mem(int mem);
+void dsac_guard_return_impact_bounces_stick_r_free_mem(int mem);
+int dsac_guard_return_impact_bounces_stick_r_checkout(void);
+void dsac_guard_return_impact_bounces_stick_r_release(int mem);
+void dsac_guard_return_impact_bounces_stick_r_incref(void);
+void dsac_guard_return_impact_bounces_stick_r_decref(void);
+casadi_int dsac_guard_return_impact_bounces_stick_r_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_stick_r_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_stick_r_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_r_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_r_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_r_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_r_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_stick_r_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_stick_r_SZ_RES 1
+#define dsac_guard_return_impact_bounces_stick_r_SZ_IW 0
+#define dsac_guard_return_impact_bounces_stick_r_SZ_W 0
+int dsac_guard_return_impact_bounces_stick_r_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_stick_r_enabled_alloc_mem(void);
+int dsac_guard_return_impact_bounces_stick_r_enabled_init_mem(int mem);
+void dsac_guard_return_impact_bounces_stick_r_enabled_free_mem(int mem);
+int dsac_guard_return_impact_bounces_stick_r_enabled_checkout(void);
+void dsac_guard_return_impact_bounces_stick_r_enabled_release(int mem);
+void dsac_guard_return_impact_bounces_stick_r_enabled_incref(void);
+void dsac_guard_return_impact_bounces_stick_r_enabled_decref(void);
+casadi_int dsac_guard_return_impact_bounces_stick_r_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_stick_r_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_stick_r_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_r_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_r_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_r_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_r_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_stick_r_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_stick_r_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_stick_r_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_stick_r_enabled_SZ_RES 1
+#define dsac_guard_return_impact_bounces_stick_r_enabled_SZ_IW 0
+#define dsac_guard_return_impact_bounces_stick_r_enabled_SZ_W 0
+int dsac_guard_return_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_bounces_stick_r_jac_alloc_mem(void);
+int dsac_guard_return_impact_bounces_stick_r_jac_init_mem(int mem);
+void dsac_guard_return_impact_bounces_stick_r_jac_free_mem(int mem);
+int dsac_guard_return_impact_bounces_stick_r_jac_checkout(void);
+void dsac_guard_return_impact_bounces_stick_r_jac_release(int mem);
+void dsac_guard_return_impact_bounces_stick_r_jac_incref(void);
+void dsac_guard_return_impact_bounces_stick_r_jac_decref(void);
+casadi_int dsac_guard_return_impact_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_guard_return_impact_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_guard_return_impact_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_guard_return_impact_bounces_stick_r_jac_SZ_RES 1
+#define dsac_guard_return_impact_bounces_stick_r_jac_SZ_IW 0
+#define dsac_guard_return_impact_bounces_stick_r_jac_SZ_W 0
+int dsac_guard_return_impact_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_enabled_alloc_mem(void);
+int dsac_guard_return_impact_enabled_init_mem(int mem);
+void dsac_guard_return_impact_enabled_free_mem(int mem);
+int dsac_guard_return_impact_enabled_checkout(void);
+void dsac_guard_return_impact_enabled_release(int mem);
+void dsac_guard_return_impact_enabled_incref(void);
+void dsac_guard_return_impact_enabled_decref(void);
+casadi_int dsac_guard_return_impact_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_enabled_SZ_RES 1
+#define dsac_guard_return_impact_enabled_SZ_IW 0
+#define dsac_guard_return_impact_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_incref(void);
+void dsac_guard_return_impact_flight_rebounced_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_stick_c_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_stick_r_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_pulls(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_pulls_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_pulls_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_pulls_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_pulls_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_pulls_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_pulls_incref(void);
+void dsac_guard_return_impact_flight_rebounced_pulls_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_pulls_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_pulls_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_pulls_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_pulls_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_pulls_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_pulls_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_pulls_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_pulls_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_pulls_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_pulls_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_pulls_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_pulls_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_pulls_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_pulls_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_pulls_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_pulls_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_pulls_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_pulls_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_pulls_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_pulls_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_pulls_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_pulls_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_pulls_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_pulls_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_pulls_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_pulls_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_pulls_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_pulls_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_pulls_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_pulls_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_pulls_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_pulls_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_pulls_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_pulls_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_pulls_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_pulls_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_pulls_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_pulls_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_pulls_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_pulls_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_pulls_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_pulls_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_pulls_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_pulls_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_pulls_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_pulls_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_pulls_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_pulls_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_pulls_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_pulls_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_pulls_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_pulls_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_pulls_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_pulls_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_neg_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_pos_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_jac_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_enabled_SZ_W 0
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_checkout(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_release(int mem);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_incref(void);
+void dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_guard_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_W 0
+int dsac_guard_return_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_jac_alloc_mem(void);
+int dsac_guard_return_impact_jac_init_mem(int mem);
+void dsac_guard_return_impact_jac_free_mem(int mem);
+int dsac_guard_return_impact_jac_checkout(void);
+void dsac_guard_return_impact_jac_release(int mem);
+void dsac_guard_return_impact_jac_incref(void);
+void dsac_guard_return_impact_jac_decref(void);
+casadi_int dsac_guard_return_impact_jac_n_in(void);
+casadi_int dsac_guard_return_impact_jac_n_out(void);
+casadi_real dsac_guard_return_impact_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_jac_SZ_ARG 2
+#define dsac_guard_return_impact_jac_SZ_RES 1
+#define dsac_guard_return_impact_jac_SZ_IW 0
+#define dsac_guard_return_impact_jac_SZ_W 0
+int dsac_guard_return_impact_pulls(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_pulls_alloc_mem(void);
+int dsac_guard_return_impact_pulls_init_mem(int mem);
+void dsac_guard_return_impact_pulls_free_mem(int mem);
+int dsac_guard_return_impact_pulls_checkout(void);
+void dsac_guard_return_impact_pulls_release(int mem);
+void dsac_guard_return_impact_pulls_incref(void);
+void dsac_guard_return_impact_pulls_decref(void);
+casadi_int dsac_guard_return_impact_pulls_n_in(void);
+casadi_int dsac_guard_return_impact_pulls_n_out(void);
+casadi_real dsac_guard_return_impact_pulls_default_in(casadi_int i);
+const char* dsac_guard_return_impact_pulls_name_in(casadi_int i);
+const char* dsac_guard_return_impact_pulls_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_pulls_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_pulls_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_pulls_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_pulls_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_pulls_SZ_ARG 2
+#define dsac_guard_return_impact_pulls_SZ_RES 1
+#define dsac_guard_return_impact_pulls_SZ_IW 0
+#define dsac_guard_return_impact_pulls_SZ_W 0
+int dsac_guard_return_impact_pulls_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_pulls_enabled_alloc_mem(void);
+int dsac_guard_return_impact_pulls_enabled_init_mem(int mem);
+void dsac_guard_return_impact_pulls_enabled_free_mem(int mem);
+int dsac_guard_return_impact_pulls_enabled_checkout(void);
+void dsac_guard_return_impact_pulls_enabled_release(int mem);
+void dsac_guard_return_impact_pulls_enabled_incref(void);
+void dsac_guard_return_impact_pulls_enabled_decref(void);
+casadi_int dsac_guard_return_impact_pulls_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_pulls_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_pulls_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_pulls_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_pulls_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_pulls_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_pulls_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_pulls_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_pulls_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_pulls_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_pulls_enabled_SZ_RES 1
+#define dsac_guard_return_impact_pulls_enabled_SZ_IW 0
+#define dsac_guard_return_impact_pulls_enabled_SZ_W 0
+int dsac_guard_return_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_pulls_jac_alloc_mem(void);
+int dsac_guard_return_impact_pulls_jac_init_mem(int mem);
+void dsac_guard_return_impact_pulls_jac_free_mem(int mem);
+int dsac_guard_return_impact_pulls_jac_checkout(void);
+void dsac_guard_return_impact_pulls_jac_release(int mem);
+void dsac_guard_return_impact_pulls_jac_incref(void);
+void dsac_guard_return_impact_pulls_jac_decref(void);
+casadi_int dsac_guard_return_impact_pulls_jac_n_in(void);
+casadi_int dsac_guard_return_impact_pulls_jac_n_out(void);
+casadi_real dsac_guard_return_impact_pulls_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_pulls_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_pulls_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_pulls_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_pulls_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_pulls_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_pulls_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_pulls_jac_SZ_ARG 2
+#define dsac_guard_return_impact_pulls_jac_SZ_RES 1
+#define dsac_guard_return_impact_pulls_jac_SZ_IW 0
+#define dsac_guard_return_impact_pulls_jac_SZ_W 0
+int dsac_guard_return_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_neg_alloc_mem(void);
+int dsac_guard_return_impact_slip_neg_init_mem(int mem);
+void dsac_guard_return_impact_slip_neg_free_mem(int mem);
+int dsac_guard_return_impact_slip_neg_checkout(void);
+void dsac_guard_return_impact_slip_neg_release(int mem);
+void dsac_guard_return_impact_slip_neg_incref(void);
+void dsac_guard_return_impact_slip_neg_decref(void);
+casadi_int dsac_guard_return_impact_slip_neg_n_in(void);
+casadi_int dsac_guard_return_impact_slip_neg_n_out(void);
+casadi_real dsac_guard_return_impact_slip_neg_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_neg_SZ_ARG 2
+#define dsac_guard_return_impact_slip_neg_SZ_RES 1
+#define dsac_guard_return_impact_slip_neg_SZ_IW 0
+#define dsac_guard_return_impact_slip_neg_SZ_W 0
+int dsac_guard_return_impact_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_neg_enabled_alloc_mem(void);
+int dsac_guard_return_impact_slip_neg_enabled_init_mem(int mem);
+void dsac_guard_return_impact_slip_neg_enabled_free_mem(int mem);
+int dsac_guard_return_impact_slip_neg_enabled_checkout(void);
+void dsac_guard_return_impact_slip_neg_enabled_release(int mem);
+void dsac_guard_return_impact_slip_neg_enabled_incref(void);
+void dsac_guard_return_impact_slip_neg_enabled_decref(void);
+casadi_int dsac_guard_return_impact_slip_neg_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_slip_neg_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_slip_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_neg_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_slip_neg_enabled_SZ_RES 1
+#define dsac_guard_return_impact_slip_neg_enabled_SZ_IW 0
+#define dsac_guard_return_impact_slip_neg_enabled_SZ_W 0
+int dsac_guard_return_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_neg_jac_alloc_mem(void);
+int dsac_guard_return_impact_slip_neg_jac_init_mem(int mem);
+void dsac_guard_return_impact_slip_neg_jac_free_mem(int mem);
+int dsac_guard_return_impact_slip_neg_jac_checkout(void);
+void dsac_guard_return_impact_slip_neg_jac_release(int mem);
+void dsac_guard_return_impact_slip_neg_jac_incref(void);
+void dsac_guard_return_impact_slip_neg_jac_decref(void);
+casadi_int dsac_guard_return_impact_slip_neg_jac_n_in(void);
+casadi_int dsac_guard_return_impact_slip_neg_jac_n_out(void);
+casadi_real dsac_guard_return_impact_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_neg_jac_SZ_ARG 2
+#define dsac_guard_return_impact_slip_neg_jac_SZ_RES 1
+#define dsac_guard_return_impact_slip_neg_jac_SZ_IW 0
+#define dsac_guard_return_impact_slip_neg_jac_SZ_W 0
+int dsac_guard_return_impact_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_neg_reverses_alloc_mem(void);
+int dsac_guard_return_impact_slip_neg_reverses_init_mem(int mem);
+void dsac_guard_return_impact_slip_neg_reverses_free_mem(int mem);
+int dsac_guard_return_impact_slip_neg_reverses_checkout(void);
+void dsac_guard_return_impact_slip_neg_reverses_release(int mem);
+void dsac_guard_return_impact_slip_neg_reverses_incref(void);
+void dsac_guard_return_impact_slip_neg_reverses_decref(void);
+casadi_int dsac_guard_return_impact_slip_neg_reverses_n_in(void);
+casadi_int dsac_guard_return_impact_slip_neg_reverses_n_out(void);
+casadi_real dsac_guard_return_impact_slip_neg_reverses_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_reverses_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_reverses_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_neg_reverses_SZ_ARG 2
+#define dsac_guard_return_impact_slip_neg_reverses_SZ_RES 1
+#define dsac_guard_return_impact_slip_neg_reverses_SZ_IW 0
+#define dsac_guard_return_impact_slip_neg_reverses_SZ_W 0
+int dsac_guard_return_impact_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_neg_reverses_enabled_alloc_mem(void);
+int dsac_guard_return_impact_slip_neg_reverses_enabled_init_mem(int mem);
+void dsac_guard_return_impact_slip_neg_reverses_enabled_free_mem(int mem);
+int dsac_guard_return_impact_slip_neg_reverses_enabled_checkout(void);
+void dsac_guard_return_impact_slip_neg_reverses_enabled_release(int mem);
+void dsac_guard_return_impact_slip_neg_reverses_enabled_incref(void);
+void dsac_guard_return_impact_slip_neg_reverses_enabled_decref(void);
+casadi_int dsac_guard_return_impact_slip_neg_reverses_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_slip_neg_reverses_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_slip_neg_reverses_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_reverses_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_reverses_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_reverses_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_reverses_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_neg_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_neg_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_neg_reverses_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_slip_neg_reverses_enabled_SZ_RES 1
+#define dsac_guard_return_impact_slip_neg_reverses_enabled_SZ_IW 0
+#define dsac_guard_return_impact_slip_neg_reverses_enabled_SZ_W 0
+int dsac_guard_return_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_guard_return_impact_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_guard_return_impact_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_guard_return_impact_slip_neg_reverses_jac_checkout(void);
+void dsac_guard_return_impact_slip_neg_reverses_jac_release(int mem);
+void dsac_guard_return_impact_slip_neg_reverses_jac_incref(void);
+void dsac_guard_return_impact_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_guard_return_impact_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_guard_return_impact_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_guard_return_impact_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_guard_return_impact_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_guard_return_impact_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_guard_return_impact_slip_neg_reverses_jac_SZ_W 0
+int dsac_guard_return_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_pos_alloc_mem(void);
+int dsac_guard_return_impact_slip_pos_init_mem(int mem);
+void dsac_guard_return_impact_slip_pos_free_mem(int mem);
+int dsac_guard_return_impact_slip_pos_checkout(void);
+void dsac_guard_return_impact_slip_pos_release(int mem);
+void dsac_guard_return_impact_slip_pos_incref(void);
+void dsac_guard_return_impact_slip_pos_decref(void);
+casadi_int dsac_guard_return_impact_slip_pos_n_in(void);
+casadi_int dsac_guard_return_impact_slip_pos_n_out(void);
+casadi_real dsac_guard_return_impact_slip_pos_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_pos_SZ_ARG 2
+#define dsac_guard_return_impact_slip_pos_SZ_RES 1
+#define dsac_guard_return_impact_slip_pos_SZ_IW 0
+#define dsac_guard_return_impact_slip_pos_SZ_W 0
+int dsac_guard_return_impact_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_pos_enabled_alloc_mem(void);
+int dsac_guard_return_impact_slip_pos_enabled_init_mem(int mem);
+void dsac_guard_return_impact_slip_pos_enabled_free_mem(int mem);
+int dsac_guard_return_impact_slip_pos_enabled_checkout(void);
+void dsac_guard_return_impact_slip_pos_enabled_release(int mem);
+void dsac_guard_return_impact_slip_pos_enabled_incref(void);
+void dsac_guard_return_impact_slip_pos_enabled_decref(void);
+casadi_int dsac_guard_return_impact_slip_pos_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_slip_pos_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_slip_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_pos_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_slip_pos_enabled_SZ_RES 1
+#define dsac_guard_return_impact_slip_pos_enabled_SZ_IW 0
+#define dsac_guard_return_impact_slip_pos_enabled_SZ_W 0
+int dsac_guard_return_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_pos_jac_alloc_mem(void);
+int dsac_guard_return_impact_slip_pos_jac_init_mem(int mem);
+void dsac_guard_return_impact_slip_pos_jac_free_mem(int mem);
+int dsac_guard_return_impact_slip_pos_jac_checkout(void);
+void dsac_guard_return_impact_slip_pos_jac_release(int mem);
+void dsac_guard_return_impact_slip_pos_jac_incref(void);
+void dsac_guard_return_impact_slip_pos_jac_decref(void);
+casadi_int dsac_guard_return_impact_slip_pos_jac_n_in(void);
+casadi_int dsac_guard_return_impact_slip_pos_jac_n_out(void);
+casadi_real dsac_guard_return_impact_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_pos_jac_SZ_ARG 2
+#define dsac_guard_return_impact_slip_pos_jac_SZ_RES 1
+#define dsac_guard_return_impact_slip_pos_jac_SZ_IW 0
+#define dsac_guard_return_impact_slip_pos_jac_SZ_W 0
+int dsac_guard_return_impact_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_pos_reverses_alloc_mem(void);
+int dsac_guard_return_impact_slip_pos_reverses_init_mem(int mem);
+void dsac_guard_return_impact_slip_pos_reverses_free_mem(int mem);
+int dsac_guard_return_impact_slip_pos_reverses_checkout(void);
+void dsac_guard_return_impact_slip_pos_reverses_release(int mem);
+void dsac_guard_return_impact_slip_pos_reverses_incref(void);
+void dsac_guard_return_impact_slip_pos_reverses_decref(void);
+casadi_int dsac_guard_return_impact_slip_pos_reverses_n_in(void);
+casadi_int dsac_guard_return_impact_slip_pos_reverses_n_out(void);
+casadi_real dsac_guard_return_impact_slip_pos_reverses_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_reverses_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_reverses_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_pos_reverses_SZ_ARG 2
+#define dsac_guard_return_impact_slip_pos_reverses_SZ_RES 1
+#define dsac_guard_return_impact_slip_pos_reverses_SZ_IW 0
+#define dsac_guard_return_impact_slip_pos_reverses_SZ_W 0
+int dsac_guard_return_impact_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_pos_reverses_enabled_alloc_mem(void);
+int dsac_guard_return_impact_slip_pos_reverses_enabled_init_mem(int mem);
+void dsac_guard_return_impact_slip_pos_reverses_enabled_free_mem(int mem);
+int dsac_guard_return_impact_slip_pos_reverses_enabled_checkout(void);
+void dsac_guard_return_impact_slip_pos_reverses_enabled_release(int mem);
+void dsac_guard_return_impact_slip_pos_reverses_enabled_incref(void);
+void dsac_guard_return_impact_slip_pos_reverses_enabled_decref(void);
+casadi_int dsac_guard_return_impact_slip_pos_reverses_enabled_n_in(void);
+casadi_int dsac_guard_return_impact_slip_pos_reverses_enabled_n_out(void);
+casadi_real dsac_guard_return_impact_slip_pos_reverses_enabled_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_reverses_enabled_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_reverses_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_reverses_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_reverses_enabled_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_pos_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_pos_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_pos_reverses_enabled_SZ_ARG 2
+#define dsac_guard_return_impact_slip_pos_reverses_enabled_SZ_RES 1
+#define dsac_guard_return_impact_slip_pos_reverses_enabled_SZ_IW 0
+#define dsac_guard_return_impact_slip_pos_reverses_enabled_SZ_W 0
+int dsac_guard_return_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_return_impact_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_guard_return_impact_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_guard_return_impact_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_guard_return_impact_slip_pos_reverses_jac_checkout(void);
+void dsac_guard_return_impact_slip_pos_reverses_jac_release(int mem);
+void dsac_guard_return_impact_slip_pos_reverses_jac_incref(void);
+void dsac_guard_return_impact_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_guard_return_impact_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_guard_return_impact_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_guard_return_impact_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_guard_return_impact_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_return_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_guard_return_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_return_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_return_impact_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_guard_return_impact_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_guard_return_impact_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_guard_return_impact_slip_pos_reverses_jac_SZ_W 0
 int dsac_guard_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_stance_painleve_flight_consistent_alloc_mem(void);
 int dsac_guard_stance_painleve_flight_consistent_init_mem(int mem);
@@ -4805,6 +7892,48 @@ int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casadi
 #define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_incref(void);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_bounces_reverse_c_neg_jac_alloc_mem(void);
 int dsac_reset_impact_bounces_reverse_c_neg_jac_init_mem(int mem);
@@ -4889,6 +8018,48 @@ int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casadi
 #define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_incref(void);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
 int dsac_reset_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
@@ -4973,6 +8144,48 @@ int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casadi
 #define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_incref(void);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
 int dsac_reset_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
@@ -5057,6 +8270,48 @@ int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casadi
 #define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_incref(void);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
 int dsac_reset_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
@@ -5141,6 +8396,48 @@ int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_neg_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_checkout(void);
+void dsac_reset_impact_bounces_slide_neg_flight_rebounced_release(int mem);
+void dsac_reset_impact_bounces_slide_neg_flight_rebounced_incref(void);
+void dsac_reset_impact_bounces_slide_neg_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_neg_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_neg_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_neg_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_neg_flight_rebounced_SZ_W 0
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_neg_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_bounces_slide_neg_jac_alloc_mem(void);
 int dsac_reset_impact_bounces_slide_neg_jac_init_mem(int mem);
@@ -5225,6 +8522,48 @@ int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_pos_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_checkout(void);
+void dsac_reset_impact_bounces_slide_pos_flight_rebounced_release(int mem);
+void dsac_reset_impact_bounces_slide_pos_flight_rebounced_incref(void);
+void dsac_reset_impact_bounces_slide_pos_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_pos_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_pos_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_pos_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_pos_flight_rebounced_SZ_W 0
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_pos_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_bounces_slide_pos_jac_alloc_mem(void);
 int dsac_reset_impact_bounces_slide_pos_jac_init_mem(int mem);
@@ -5309,6 +8648,48 @@ int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int *
 #define dsac_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_stick_c_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_c_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_checkout(void);
+void dsac_reset_impact_bounces_stick_c_flight_rebounced_release(int mem);
+void dsac_reset_impact_bounces_stick_c_flight_rebounced_incref(void);
+void dsac_reset_impact_bounces_stick_c_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_c_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_c_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_c_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_c_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_c_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_c_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_c_flight_rebounced_SZ_W 0
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_c_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_bounces_stick_c_jac_alloc_mem(void);
 int dsac_reset_impact_bounces_stick_c_jac_init_mem(int mem);
@@ -5393,6 +8774,48 @@ int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int *
 #define dsac_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_stick_r_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_r_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_checkout(void);
+void dsac_reset_impact_bounces_stick_r_flight_rebounced_release(int mem);
+void dsac_reset_impact_bounces_stick_r_flight_rebounced_incref(void);
+void dsac_reset_impact_bounces_stick_r_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_r_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_r_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_r_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_r_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_r_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_r_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_r_flight_rebounced_SZ_W 0
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_r_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_bounces_stick_r_jac_alloc_mem(void);
 int dsac_reset_impact_bounces_stick_r_jac_init_mem(int mem);
@@ -5456,6 +8879,48 @@ int dsac_reset_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_i
 #define dsac_reset_impact_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_flight_rebounced_checkout(void);
+void dsac_reset_impact_flight_rebounced_release(int mem);
+void dsac_reset_impact_flight_rebounced_incref(void);
+void dsac_reset_impact_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_flight_rebounced_SZ_W 0
+int dsac_reset_impact_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_jac_alloc_mem(void);
 int dsac_reset_impact_jac_init_mem(int mem);
@@ -5540,6 +9005,48 @@ int dsac_reset_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg,
 #define dsac_reset_impact_slip_neg_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_slip_neg_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_slip_neg_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_slip_neg_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_slip_neg_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_slip_neg_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_slip_neg_flight_rebounced_checkout(void);
+void dsac_reset_impact_slip_neg_flight_rebounced_release(int mem);
+void dsac_reset_impact_slip_neg_flight_rebounced_incref(void);
+void dsac_reset_impact_slip_neg_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_slip_neg_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_slip_neg_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_slip_neg_flight_rebounced_SZ_W 0
+int dsac_reset_impact_slip_neg_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_slip_neg_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_slip_neg_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_slip_neg_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_slip_neg_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_slip_neg_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_slip_neg_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_slip_neg_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_slip_neg_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_slip_neg_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_slip_neg_jac_alloc_mem(void);
 int dsac_reset_impact_slip_neg_jac_init_mem(int mem);
@@ -5624,6 +9131,48 @@ int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_slip_neg_reverses_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_checkout(void);
+void dsac_reset_impact_slip_neg_reverses_flight_rebounced_release(int mem);
+void dsac_reset_impact_slip_neg_reverses_flight_rebounced_incref(void);
+void dsac_reset_impact_slip_neg_reverses_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_reverses_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_reverses_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_reverses_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_slip_neg_reverses_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_slip_neg_reverses_flight_rebounced_SZ_W 0
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_slip_neg_reverses_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_slip_neg_reverses_jac_alloc_mem(void);
 int dsac_reset_impact_slip_neg_reverses_jac_init_mem(int mem);
@@ -5708,6 +9257,48 @@ int dsac_reset_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg,
 #define dsac_reset_impact_slip_pos_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_slip_pos_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_slip_pos_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_slip_pos_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_slip_pos_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_slip_pos_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_slip_pos_flight_rebounced_checkout(void);
+void dsac_reset_impact_slip_pos_flight_rebounced_release(int mem);
+void dsac_reset_impact_slip_pos_flight_rebounced_incref(void);
+void dsac_reset_impact_slip_pos_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_slip_pos_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_slip_pos_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_slip_pos_flight_rebounced_SZ_W 0
+int dsac_reset_impact_slip_pos_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_slip_pos_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_slip_pos_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_slip_pos_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_slip_pos_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_slip_pos_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_slip_pos_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_slip_pos_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_slip_pos_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_slip_pos_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_slip_pos_jac_alloc_mem(void);
 int dsac_reset_impact_slip_pos_jac_init_mem(int mem);
@@ -5792,6 +9383,48 @@ int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_int
 #define dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_RES 1
 #define dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_IW 0
 #define dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_alloc_mem(void);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_init_mem(int mem);
+void dsac_reset_impact_slip_pos_reverses_flight_rebounced_free_mem(int mem);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_checkout(void);
+void dsac_reset_impact_slip_pos_reverses_flight_rebounced_release(int mem);
+void dsac_reset_impact_slip_pos_reverses_flight_rebounced_incref(void);
+void dsac_reset_impact_slip_pos_reverses_flight_rebounced_decref(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_flight_rebounced_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_flight_rebounced_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_reverses_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_reverses_flight_rebounced_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_reverses_flight_rebounced_SZ_RES 1
+#define dsac_reset_impact_slip_pos_reverses_flight_rebounced_SZ_IW 0
+#define dsac_reset_impact_slip_pos_reverses_flight_rebounced_SZ_W 0
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_checkout(void);
+void dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_release(int mem);
+void dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_incref(void);
+void dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_impact_slip_pos_reverses_flight_rebounced_jac_SZ_W 0
 int dsac_reset_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_slip_pos_reverses_jac_alloc_mem(void);
 int dsac_reset_impact_slip_pos_reverses_jac_init_mem(int mem);
@@ -6065,6 +9698,1098 @@ int dsac_reset_release_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi
 #define dsac_reset_release_stance_slip_pos_jac_SZ_RES 1
 #define dsac_reset_release_stance_slip_pos_jac_SZ_IW 0
 #define dsac_reset_release_stance_slip_pos_jac_SZ_W 0
+int dsac_reset_return_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_alloc_mem(void);
+int dsac_reset_return_impact_init_mem(int mem);
+void dsac_reset_return_impact_free_mem(int mem);
+int dsac_reset_return_impact_checkout(void);
+void dsac_reset_return_impact_release(int mem);
+void dsac_reset_return_impact_incref(void);
+void dsac_reset_return_impact_decref(void);
+casadi_int dsac_reset_return_impact_n_in(void);
+casadi_int dsac_reset_return_impact_n_out(void);
+casadi_real dsac_reset_return_impact_default_in(casadi_int i);
+const char* dsac_reset_return_impact_name_in(casadi_int i);
+const char* dsac_reset_return_impact_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_SZ_ARG 2
+#define dsac_reset_return_impact_SZ_RES 1
+#define dsac_reset_return_impact_SZ_IW 0
+#define dsac_reset_return_impact_SZ_W 0
+int dsac_reset_return_impact_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_reverse_c_neg_alloc_mem(void);
+int dsac_reset_return_impact_bounces_reverse_c_neg_init_mem(int mem);
+void dsac_reset_return_impact_bounces_reverse_c_neg_free_mem(int mem);
+int dsac_reset_return_impact_bounces_reverse_c_neg_checkout(void);
+void dsac_reset_return_impact_bounces_reverse_c_neg_release(int mem);
+void dsac_reset_return_impact_bounces_reverse_c_neg_incref(void);
+void dsac_reset_return_impact_bounces_reverse_c_neg_decref(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_c_neg_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_c_neg_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_reverse_c_neg_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_c_neg_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_c_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_c_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_c_neg_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_reverse_c_neg_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_reverse_c_neg_SZ_RES 1
+#define dsac_reset_return_impact_bounces_reverse_c_neg_SZ_IW 0
+#define dsac_reset_return_impact_bounces_reverse_c_neg_SZ_W 0
+int dsac_reset_return_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_reset_return_impact_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_reset_return_impact_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_reset_return_impact_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_reset_return_impact_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_reset_return_impact_bounces_reverse_c_neg_jac_incref(void);
+void dsac_reset_return_impact_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_reset_return_impact_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_reset_return_impact_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_reset_return_impact_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_reverse_c_pos_alloc_mem(void);
+int dsac_reset_return_impact_bounces_reverse_c_pos_init_mem(int mem);
+void dsac_reset_return_impact_bounces_reverse_c_pos_free_mem(int mem);
+int dsac_reset_return_impact_bounces_reverse_c_pos_checkout(void);
+void dsac_reset_return_impact_bounces_reverse_c_pos_release(int mem);
+void dsac_reset_return_impact_bounces_reverse_c_pos_incref(void);
+void dsac_reset_return_impact_bounces_reverse_c_pos_decref(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_c_pos_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_c_pos_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_reverse_c_pos_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_c_pos_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_c_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_c_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_c_pos_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_reverse_c_pos_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_reverse_c_pos_SZ_RES 1
+#define dsac_reset_return_impact_bounces_reverse_c_pos_SZ_IW 0
+#define dsac_reset_return_impact_bounces_reverse_c_pos_SZ_W 0
+int dsac_reset_return_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_reset_return_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_reset_return_impact_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_reset_return_impact_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_reset_return_impact_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_reset_return_impact_bounces_reverse_c_pos_jac_incref(void);
+void dsac_reset_return_impact_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_reset_return_impact_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_reset_return_impact_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_reset_return_impact_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_reverse_r_neg_alloc_mem(void);
+int dsac_reset_return_impact_bounces_reverse_r_neg_init_mem(int mem);
+void dsac_reset_return_impact_bounces_reverse_r_neg_free_mem(int mem);
+int dsac_reset_return_impact_bounces_reverse_r_neg_checkout(void);
+void dsac_reset_return_impact_bounces_reverse_r_neg_release(int mem);
+void dsac_reset_return_impact_bounces_reverse_r_neg_incref(void);
+void dsac_reset_return_impact_bounces_reverse_r_neg_decref(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_r_neg_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_r_neg_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_reverse_r_neg_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_r_neg_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_r_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_r_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_r_neg_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_reverse_r_neg_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_reverse_r_neg_SZ_RES 1
+#define dsac_reset_return_impact_bounces_reverse_r_neg_SZ_IW 0
+#define dsac_reset_return_impact_bounces_reverse_r_neg_SZ_W 0
+int dsac_reset_return_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_reset_return_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_reset_return_impact_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_reset_return_impact_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_reset_return_impact_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_reset_return_impact_bounces_reverse_r_neg_jac_incref(void);
+void dsac_reset_return_impact_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_reset_return_impact_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_reset_return_impact_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_reset_return_impact_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_reverse_r_pos_alloc_mem(void);
+int dsac_reset_return_impact_bounces_reverse_r_pos_init_mem(int mem);
+void dsac_reset_return_impact_bounces_reverse_r_pos_free_mem(int mem);
+int dsac_reset_return_impact_bounces_reverse_r_pos_checkout(void);
+void dsac_reset_return_impact_bounces_reverse_r_pos_release(int mem);
+void dsac_reset_return_impact_bounces_reverse_r_pos_incref(void);
+void dsac_reset_return_impact_bounces_reverse_r_pos_decref(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_r_pos_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_r_pos_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_reverse_r_pos_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_r_pos_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_r_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_r_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_r_pos_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_reverse_r_pos_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_reverse_r_pos_SZ_RES 1
+#define dsac_reset_return_impact_bounces_reverse_r_pos_SZ_IW 0
+#define dsac_reset_return_impact_bounces_reverse_r_pos_SZ_W 0
+int dsac_reset_return_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_reset_return_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_reset_return_impact_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_reset_return_impact_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_reset_return_impact_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_reset_return_impact_bounces_reverse_r_pos_jac_incref(void);
+void dsac_reset_return_impact_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_reset_return_impact_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_reset_return_impact_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_reset_return_impact_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_slide_neg_alloc_mem(void);
+int dsac_reset_return_impact_bounces_slide_neg_init_mem(int mem);
+void dsac_reset_return_impact_bounces_slide_neg_free_mem(int mem);
+int dsac_reset_return_impact_bounces_slide_neg_checkout(void);
+void dsac_reset_return_impact_bounces_slide_neg_release(int mem);
+void dsac_reset_return_impact_bounces_slide_neg_incref(void);
+void dsac_reset_return_impact_bounces_slide_neg_decref(void);
+casadi_int dsac_reset_return_impact_bounces_slide_neg_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_slide_neg_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_slide_neg_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_slide_neg_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_slide_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_slide_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_slide_neg_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_slide_neg_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_slide_neg_SZ_RES 1
+#define dsac_reset_return_impact_bounces_slide_neg_SZ_IW 0
+#define dsac_reset_return_impact_bounces_slide_neg_SZ_W 0
+int dsac_reset_return_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_reset_return_impact_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_reset_return_impact_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_reset_return_impact_bounces_slide_neg_jac_checkout(void);
+void dsac_reset_return_impact_bounces_slide_neg_jac_release(int mem);
+void dsac_reset_return_impact_bounces_slide_neg_jac_incref(void);
+void dsac_reset_return_impact_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_reset_return_impact_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_reset_return_impact_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_reset_return_impact_bounces_slide_neg_jac_SZ_W 0
+int dsac_reset_return_impact_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_slide_pos_alloc_mem(void);
+int dsac_reset_return_impact_bounces_slide_pos_init_mem(int mem);
+void dsac_reset_return_impact_bounces_slide_pos_free_mem(int mem);
+int dsac_reset_return_impact_bounces_slide_pos_checkout(void);
+void dsac_reset_return_impact_bounces_slide_pos_release(int mem);
+void dsac_reset_return_impact_bounces_slide_pos_incref(void);
+void dsac_reset_return_impact_bounces_slide_pos_decref(void);
+casadi_int dsac_reset_return_impact_bounces_slide_pos_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_slide_pos_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_slide_pos_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_slide_pos_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_slide_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_slide_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_slide_pos_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_slide_pos_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_slide_pos_SZ_RES 1
+#define dsac_reset_return_impact_bounces_slide_pos_SZ_IW 0
+#define dsac_reset_return_impact_bounces_slide_pos_SZ_W 0
+int dsac_reset_return_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_reset_return_impact_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_reset_return_impact_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_reset_return_impact_bounces_slide_pos_jac_checkout(void);
+void dsac_reset_return_impact_bounces_slide_pos_jac_release(int mem);
+void dsac_reset_return_impact_bounces_slide_pos_jac_incref(void);
+void dsac_reset_return_impact_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_reset_return_impact_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_reset_return_impact_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_reset_return_impact_bounces_slide_pos_jac_SZ_W 0
+int dsac_reset_return_impact_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_stick_c_alloc_mem(void);
+int dsac_reset_return_impact_bounces_stick_c_init_mem(int mem);
+void dsac_reset_return_impact_bounces_stick_c_free_mem(int mem);
+int dsac_reset_return_impact_bounces_stick_c_checkout(void);
+void dsac_reset_return_impact_bounces_stick_c_release(int mem);
+void dsac_reset_return_impact_bounces_stick_c_incref(void);
+void dsac_reset_return_impact_bounces_stick_c_decref(void);
+casadi_int dsac_reset_return_impact_bounces_stick_c_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_stick_c_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_stick_c_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_stick_c_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_stick_c_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_stick_c_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_stick_c_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_stick_c_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_stick_c_SZ_RES 1
+#define dsac_reset_return_impact_bounces_stick_c_SZ_IW 0
+#define dsac_reset_return_impact_bounces_stick_c_SZ_W 0
+int dsac_reset_return_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_stick_c_jac_alloc_mem(void);
+int dsac_reset_return_impact_bounces_stick_c_jac_init_mem(int mem);
+void dsac_reset_return_impact_bounces_stick_c_jac_free_mem(int mem);
+int dsac_reset_return_impact_bounces_stick_c_jac_checkout(void);
+void dsac_reset_return_impact_bounces_stick_c_jac_release(int mem);
+void dsac_reset_return_impact_bounces_stick_c_jac_incref(void);
+void dsac_reset_return_impact_bounces_stick_c_jac_decref(void);
+casadi_int dsac_reset_return_impact_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_stick_c_jac_SZ_RES 1
+#define dsac_reset_return_impact_bounces_stick_c_jac_SZ_IW 0
+#define dsac_reset_return_impact_bounces_stick_c_jac_SZ_W 0
+int dsac_reset_return_impact_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_stick_r_alloc_mem(void);
+int dsac_reset_return_impact_bounces_stick_r_init_mem(int mem);
+void dsac_reset_return_impact_bounces_stick_r_free_mem(int mem);
+int dsac_reset_return_impact_bounces_stick_r_checkout(void);
+void dsac_reset_return_impact_bounces_stick_r_release(int mem);
+void dsac_reset_return_impact_bounces_stick_r_incref(void);
+void dsac_reset_return_impact_bounces_stick_r_decref(void);
+casadi_int dsac_reset_return_impact_bounces_stick_r_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_stick_r_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_stick_r_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_stick_r_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_stick_r_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_stick_r_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_stick_r_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_stick_r_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_stick_r_SZ_RES 1
+#define dsac_reset_return_impact_bounces_stick_r_SZ_IW 0
+#define dsac_reset_return_impact_bounces_stick_r_SZ_W 0
+int dsac_reset_return_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_bounces_stick_r_jac_alloc_mem(void);
+int dsac_reset_return_impact_bounces_stick_r_jac_init_mem(int mem);
+void dsac_reset_return_impact_bounces_stick_r_jac_free_mem(int mem);
+int dsac_reset_return_impact_bounces_stick_r_jac_checkout(void);
+void dsac_reset_return_impact_bounces_stick_r_jac_release(int mem);
+void dsac_reset_return_impact_bounces_stick_r_jac_incref(void);
+void dsac_reset_return_impact_bounces_stick_r_jac_decref(void);
+casadi_int dsac_reset_return_impact_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_reset_return_impact_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_reset_return_impact_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_reset_return_impact_bounces_stick_r_jac_SZ_RES 1
+#define dsac_reset_return_impact_bounces_stick_r_jac_SZ_IW 0
+#define dsac_reset_return_impact_bounces_stick_r_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_incref(void);
+void dsac_reset_return_impact_flight_rebounced_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_neg_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_slide_pos_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_c_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_c_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_c_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_c_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_stick_c_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_stick_c_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_stick_c_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_stick_c_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_stick_c_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_c_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_c_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_c_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_c_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_c_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_r_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_r_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_r_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_r_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_stick_r_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_stick_r_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_stick_r_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_stick_r_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_stick_r_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_r_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_r_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_r_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_r_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_bounces_stick_r_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_incref(void);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_neg_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_neg_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_slip_neg_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_neg_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_neg_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_neg_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_neg_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_incref(void);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_slip_neg_reverses_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_incref(void);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_pos_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_pos_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_slip_pos_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_pos_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_pos_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_pos_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_pos_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_jac_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_incref(void);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_SZ_W 0
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_checkout(void);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_release(int mem);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_incref(void);
+void dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_reset_return_impact_flight_rebounced_slip_pos_reverses_jac_SZ_W 0
+int dsac_reset_return_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_jac_alloc_mem(void);
+int dsac_reset_return_impact_jac_init_mem(int mem);
+void dsac_reset_return_impact_jac_free_mem(int mem);
+int dsac_reset_return_impact_jac_checkout(void);
+void dsac_reset_return_impact_jac_release(int mem);
+void dsac_reset_return_impact_jac_incref(void);
+void dsac_reset_return_impact_jac_decref(void);
+casadi_int dsac_reset_return_impact_jac_n_in(void);
+casadi_int dsac_reset_return_impact_jac_n_out(void);
+casadi_real dsac_reset_return_impact_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_jac_SZ_ARG 2
+#define dsac_reset_return_impact_jac_SZ_RES 1
+#define dsac_reset_return_impact_jac_SZ_IW 0
+#define dsac_reset_return_impact_jac_SZ_W 0
+int dsac_reset_return_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_slip_neg_alloc_mem(void);
+int dsac_reset_return_impact_slip_neg_init_mem(int mem);
+void dsac_reset_return_impact_slip_neg_free_mem(int mem);
+int dsac_reset_return_impact_slip_neg_checkout(void);
+void dsac_reset_return_impact_slip_neg_release(int mem);
+void dsac_reset_return_impact_slip_neg_incref(void);
+void dsac_reset_return_impact_slip_neg_decref(void);
+casadi_int dsac_reset_return_impact_slip_neg_n_in(void);
+casadi_int dsac_reset_return_impact_slip_neg_n_out(void);
+casadi_real dsac_reset_return_impact_slip_neg_default_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_neg_name_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_neg_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_slip_neg_SZ_ARG 2
+#define dsac_reset_return_impact_slip_neg_SZ_RES 1
+#define dsac_reset_return_impact_slip_neg_SZ_IW 0
+#define dsac_reset_return_impact_slip_neg_SZ_W 0
+int dsac_reset_return_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_slip_neg_jac_alloc_mem(void);
+int dsac_reset_return_impact_slip_neg_jac_init_mem(int mem);
+void dsac_reset_return_impact_slip_neg_jac_free_mem(int mem);
+int dsac_reset_return_impact_slip_neg_jac_checkout(void);
+void dsac_reset_return_impact_slip_neg_jac_release(int mem);
+void dsac_reset_return_impact_slip_neg_jac_incref(void);
+void dsac_reset_return_impact_slip_neg_jac_decref(void);
+casadi_int dsac_reset_return_impact_slip_neg_jac_n_in(void);
+casadi_int dsac_reset_return_impact_slip_neg_jac_n_out(void);
+casadi_real dsac_reset_return_impact_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_slip_neg_jac_SZ_ARG 2
+#define dsac_reset_return_impact_slip_neg_jac_SZ_RES 1
+#define dsac_reset_return_impact_slip_neg_jac_SZ_IW 0
+#define dsac_reset_return_impact_slip_neg_jac_SZ_W 0
+int dsac_reset_return_impact_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_slip_neg_reverses_alloc_mem(void);
+int dsac_reset_return_impact_slip_neg_reverses_init_mem(int mem);
+void dsac_reset_return_impact_slip_neg_reverses_free_mem(int mem);
+int dsac_reset_return_impact_slip_neg_reverses_checkout(void);
+void dsac_reset_return_impact_slip_neg_reverses_release(int mem);
+void dsac_reset_return_impact_slip_neg_reverses_incref(void);
+void dsac_reset_return_impact_slip_neg_reverses_decref(void);
+casadi_int dsac_reset_return_impact_slip_neg_reverses_n_in(void);
+casadi_int dsac_reset_return_impact_slip_neg_reverses_n_out(void);
+casadi_real dsac_reset_return_impact_slip_neg_reverses_default_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_neg_reverses_name_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_neg_reverses_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_slip_neg_reverses_SZ_ARG 2
+#define dsac_reset_return_impact_slip_neg_reverses_SZ_RES 1
+#define dsac_reset_return_impact_slip_neg_reverses_SZ_IW 0
+#define dsac_reset_return_impact_slip_neg_reverses_SZ_W 0
+int dsac_reset_return_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_reset_return_impact_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_reset_return_impact_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_reset_return_impact_slip_neg_reverses_jac_checkout(void);
+void dsac_reset_return_impact_slip_neg_reverses_jac_release(int mem);
+void dsac_reset_return_impact_slip_neg_reverses_jac_incref(void);
+void dsac_reset_return_impact_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_reset_return_impact_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_reset_return_impact_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_reset_return_impact_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_reset_return_impact_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_reset_return_impact_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_reset_return_impact_slip_neg_reverses_jac_SZ_W 0
+int dsac_reset_return_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_slip_pos_alloc_mem(void);
+int dsac_reset_return_impact_slip_pos_init_mem(int mem);
+void dsac_reset_return_impact_slip_pos_free_mem(int mem);
+int dsac_reset_return_impact_slip_pos_checkout(void);
+void dsac_reset_return_impact_slip_pos_release(int mem);
+void dsac_reset_return_impact_slip_pos_incref(void);
+void dsac_reset_return_impact_slip_pos_decref(void);
+casadi_int dsac_reset_return_impact_slip_pos_n_in(void);
+casadi_int dsac_reset_return_impact_slip_pos_n_out(void);
+casadi_real dsac_reset_return_impact_slip_pos_default_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_pos_name_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_pos_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_slip_pos_SZ_ARG 2
+#define dsac_reset_return_impact_slip_pos_SZ_RES 1
+#define dsac_reset_return_impact_slip_pos_SZ_IW 0
+#define dsac_reset_return_impact_slip_pos_SZ_W 0
+int dsac_reset_return_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_slip_pos_jac_alloc_mem(void);
+int dsac_reset_return_impact_slip_pos_jac_init_mem(int mem);
+void dsac_reset_return_impact_slip_pos_jac_free_mem(int mem);
+int dsac_reset_return_impact_slip_pos_jac_checkout(void);
+void dsac_reset_return_impact_slip_pos_jac_release(int mem);
+void dsac_reset_return_impact_slip_pos_jac_incref(void);
+void dsac_reset_return_impact_slip_pos_jac_decref(void);
+casadi_int dsac_reset_return_impact_slip_pos_jac_n_in(void);
+casadi_int dsac_reset_return_impact_slip_pos_jac_n_out(void);
+casadi_real dsac_reset_return_impact_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_slip_pos_jac_SZ_ARG 2
+#define dsac_reset_return_impact_slip_pos_jac_SZ_RES 1
+#define dsac_reset_return_impact_slip_pos_jac_SZ_IW 0
+#define dsac_reset_return_impact_slip_pos_jac_SZ_W 0
+int dsac_reset_return_impact_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_slip_pos_reverses_alloc_mem(void);
+int dsac_reset_return_impact_slip_pos_reverses_init_mem(int mem);
+void dsac_reset_return_impact_slip_pos_reverses_free_mem(int mem);
+int dsac_reset_return_impact_slip_pos_reverses_checkout(void);
+void dsac_reset_return_impact_slip_pos_reverses_release(int mem);
+void dsac_reset_return_impact_slip_pos_reverses_incref(void);
+void dsac_reset_return_impact_slip_pos_reverses_decref(void);
+casadi_int dsac_reset_return_impact_slip_pos_reverses_n_in(void);
+casadi_int dsac_reset_return_impact_slip_pos_reverses_n_out(void);
+casadi_real dsac_reset_return_impact_slip_pos_reverses_default_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_pos_reverses_name_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_pos_reverses_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_slip_pos_reverses_SZ_ARG 2
+#define dsac_reset_return_impact_slip_pos_reverses_SZ_RES 1
+#define dsac_reset_return_impact_slip_pos_reverses_SZ_IW 0
+#define dsac_reset_return_impact_slip_pos_reverses_SZ_W 0
+int dsac_reset_return_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_return_impact_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_reset_return_impact_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_reset_return_impact_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_reset_return_impact_slip_pos_reverses_jac_checkout(void);
+void dsac_reset_return_impact_slip_pos_reverses_jac_release(int mem);
+void dsac_reset_return_impact_slip_pos_reverses_jac_incref(void);
+void dsac_reset_return_impact_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_reset_return_impact_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_reset_return_impact_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_reset_return_impact_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_reset_return_impact_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_return_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_reset_return_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_return_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_return_impact_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_reset_return_impact_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_reset_return_impact_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_reset_return_impact_slip_pos_reverses_jac_SZ_W 0
 int dsac_reset_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_stance_painleve_flight_consistent_alloc_mem(void);
 int dsac_reset_stance_painleve_flight_consistent_init_mem(int mem);

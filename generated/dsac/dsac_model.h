@@ -41,7 +41,7 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.8, /* A */
     INFINITY, /* mu_wall */
     0.0, /* e_wall */
-    0.001, /* v_bounce */
+    0.01, /* v_bounce */
     0.0, /* touch_check */
     0.0 /* painleve */
 };
@@ -90,5 +90,14 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
 #define DSAC_FLIGHT_BOUNCED_X_y_dot 4
 #define DSAC_FLIGHT_BOUNCED_X_theta_dot 5
 #define DSAC_FLIGHT_BOUNCED_X_tau 6
+
+#define DSAC_FLIGHT_REBOUNCED_NX 7
+#define DSAC_FLIGHT_REBOUNCED_X_x 0
+#define DSAC_FLIGHT_REBOUNCED_X_y 1
+#define DSAC_FLIGHT_REBOUNCED_X_theta 2
+#define DSAC_FLIGHT_REBOUNCED_X_x_dot 3
+#define DSAC_FLIGHT_REBOUNCED_X_y_dot 4
+#define DSAC_FLIGHT_REBOUNCED_X_theta_dot 5
+#define DSAC_FLIGHT_REBOUNCED_X_tau 6
 
 #endif
