@@ -127,6 +127,9 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
                                      "target": gd.next}
             if rs.sliding:
                 desc["resets"][gname]["sliding"] = rs.sliding
+            if rs.process is not None and rs.process[2] != 0:
+                # an impact with Poisson's restitution: it bounces (planner: "bounce" in mode sequences)
+                desc["resets"][gname]["restitution"] = str(rs.process[2])
     for sname, sec in spec.sections.items():
         desc["sections"][sname] = {"guard": sec.guard, "phase": section_phase[sname], "state": sec.state,
                                    "clock_value": None if sec.clock_value is None else float(sp.N(sec.clock_value)),

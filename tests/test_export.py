@@ -166,3 +166,21 @@ def test_exports_build_in_float_and_with_cmake(tmp_root, full):
         ctest = str(Path(cmake).parent / "ctest") if (Path(cmake).parent / "ctest").exists() else "ctest"
         r = subprocess.run([ctest, "--output-on-failure"], cwd=build, capture_output=True, text=True, timeout=900)
         assert r.returncode == 0, r.stdout[-3000:]
+
+
+def test_dsac_export_with_bounces_passes_its_golden_tests_in_double_and_float(tmp_root):
+    """e_wall = 0.1 (issue 16): the golden maps bounce off the far wall and return to it, and the
+    exported maps, monodromies and real-time stepper reproduce the Python side's events in
+    double and in float (v_bounce's 1 cm/s keeps every hop resolvable in float)."""
+    out = Path(tmp_root) / "dsac_bounce"
+    r = subprocess.run([PY, "-m", "climb.cli", "export-c", "dsac", "--out", str(out), "--json", *DSAC_SET,
+                        "--set", "e_wall=0.1"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    # the first golden map (the fixed point) has 4 events: the far wall's bounce, the return's
+    # bounce, the plastic return, the release (2 without restitution)
+    golden = (out / "dsac_golden.h").read_text()
+    first = golden.split('"completed"', 1)[1].split("}", 3)[3]
+    assert int(first.split(",")[1]) == 4
+    r = subprocess.run(["make", "-s", "-C", str(out), "test", "float"], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert r.stdout.count("all checks passed") == 2 and "run_tests: all passed" in r.stdout

@@ -29,6 +29,11 @@ def mode_label(model, phase: str) -> str:
     return "stick"
 
 
+def is_bounce(model, guard) -> bool:
+    """An impact with Poisson's restitution that bounces (its reset names the coefficient)."""
+    return "restitution" in model.desc["resets"].get(guard, {})
+
+
 def _friction_ratio(model, seg):
     f = model.functions.get(f"{seg.phase}_contact_force")
     if f is None or len(seg.x) < 2:
@@ -41,7 +46,8 @@ def _friction_ratio(model, seg):
 
 def stance_modes(model, trajectory, section) -> list:
     """Per leap (between crossings of the section's guard family): the modes of its contact phases
-    in order (consecutive repeats merged) and the largest loaded |lambda_t / lambda_n|."""
+    in order (consecutive repeats merged; each bounce off a wall a "bounce") and the largest loaded
+    |lambda_t / lambda_n|."""
     out, modes, ratio = [], [], None
     # one recorded segment per phase run, ended by its event
     for seg, ev in zip(trajectory.segments, trajectory.events):
@@ -52,6 +58,8 @@ def stance_modes(model, trajectory, section) -> list:
             r = _friction_ratio(model, seg)
             if r is not None:
                 ratio = r if ratio is None else max(ratio, r)
+        if is_bounce(model, ev.guard):
+            modes.append("bounce")
         if ev.guard in section.members:
             out.append({"modes": modes, "max_abs_lambda_t_over_lambda_n": ratio})
             modes, ratio = [], None

@@ -421,13 +421,19 @@ def orbit_summary(orbit: Orbit) -> dict:
 
 
 def _contact_modes(model, orbit):
-    from .contact_modes import mode_label
+    """The orbit's contact modes in order (repeats merged), each bounce off a wall a "bounce"."""
+    from .contact_modes import is_bounce, mode_label
+    tr = orbit.trajectory
+    runs = [(seg.phase, ev.guard) for seg, ev in zip(tr.segments, tr.events)] if tr is not None else \
+        [(ph, None) for ph, _d in orbit.durations]
     out = []
-    for ph, _d in orbit.durations:
+    for ph, guard in runs:
         if model.desc["phases"][ph]["contacts"]:
             lab = mode_label(model, ph)
             if not out or out[-1] != lab:
                 out.append(lab)
+        if guard is not None and is_bounce(model, guard):
+            out.append("bounce")
     return out
 
 
