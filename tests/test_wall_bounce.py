@@ -138,3 +138,23 @@ def test_the_bounce_gait_tends_to_the_plastic_gait_as_e_wall_goes_to_zero():
     base = np.asarray(_orbit(0.0, 0.8)[3].points[0])
     dist = [np.max(np.abs(np.asarray(_orbit(e, 0.8)[3].points[0]) - base)) for e in (0.1, 0.05, 0.01, 1e-6)]
     assert dist[0] > dist[1] > dist[2] > dist[3] and dist[3] < 1e-10
+
+
+def test_continuation_from_the_plastic_end_of_e_walls_range_finds_the_bounce_border():
+    """`climb continue --param e_wall --range 0:0.3` starts on the edge of e_wall's range [0, 1]
+    (the parameter derivative is one-sided there) and finds the border collision at e_wall = 0
+    itself: the first impact approaches at about 0.5 m/s > v_bounce, so at any e_wall > 0 it bounces
+    and the event sequence changes."""
+    import json
+    import subprocess
+    import sys
+    m, p, sec, o = _orbit(0.0)
+    from climb.planner.sim.poincare import poincare_map
+    r = poincare_map(m, sec, np.asarray(o.points[0]), p, record=True)
+    [imp] = [e for e in r.trajectory.events if m.family(e.guard) == "impact"]
+    assert np.asarray(imp.x_minus, float).ravel()[3] > 0.1 > 0.01 == float(p[m.param_index("v_bounce")])
+    out = subprocess.run([sys.executable, "-m", "climb.cli", "continue", "dsac", "--param", "e_wall", "--range", "0:0.3",
+                          "--set", "I1=1e-3", "--set", "omega=10", "--json"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0 and "Warning" not in out.stderr, out.stderr
+    [bc] = json.loads(out.stdout)["bifurcations"]
+    assert bc["type"] == "border_collision" and bc["value"] == 0.0

@@ -194,10 +194,16 @@ class ParamSensitivity:
     def dlambda(self, pb, z, lam):
         m, sec = self.model, pb.section
         h = 1e-6 * max(1.0, abs(lam))
-        sc, sp_, sm = (_schedule(m, pb.params(v), pb.controls) for v in (lam, lam + h, lam - h))
+        sc = _schedule(m, pb.params(lam), pb.controls)
+        sp_, sm = (_schedule_in_range(m, pb, v) for v in (lam + h, lam - h))
+        # one-sided on the edge of the parameter's range (e_wall = 0: a central step leaves it)
+        (hi, hp), (lo, hm) = (sp_, h) if sp_ else (sc, 0.0), (sm, h) if sm else (sc, 0.0)
 
         def at(i):
-            return sc(i), (sp_(i) - sm(i)) / (2 * h)
+            a, b = np.asarray(hi(i), float), np.asarray(lo(i), float)
+            # a parameter at +inf (mu_wall's no-slip pin) does not move with lam: no inf - inf
+            with np.errstate(invalid="ignore"):
+                return sc(i), np.where(a == b, 0.0, a - b) / (hp + hm)
         ns = pb.ns
         z = np.asarray(z, float)
         s, T = z[:ns], z[ns:]
@@ -292,3 +298,11 @@ def model_problem(model, section, p, name, period=1, guesses=None, controls=None
     seq, durs = _sequence_of(r.trajectory, section)
     pb = ShootingProblem(model, section, p, name, period, seq, controls, strict_entry)
     return pb, np.r_[orbit.points[0], durs], lam0
+
+
+def _schedule_in_range(m, pb, lam):
+    """The parameter schedule at lam, or None where lam is outside the parameter's range."""
+    try:
+        return _schedule(m, pb.params(lam), pb.controls)
+    except ModelError:
+        return None
