@@ -138,6 +138,27 @@ def test_main_job(tmp_path):
     _check_main_job_parkourbot_friction(out)
 
 
+def _rows(out, *prefixes):
+    """The cells of the main job's table rows whose first cell starts with one of the prefixes."""
+    return [[c.strip() for c in ln.split("|")] for ln in out.splitlines()
+            if ln.split("|")[0].strip().startswith(prefixes)]
+
+
+def _iterate_to_attractor(m, sec, p, start, n, fit):
+    """n maps of the CasADi simulator (not the compiled engine, no shooting) from start: the last
+    point and the rate at which the distance to it contracts over iterates 10 .. fit (the largest
+    |multiplier|; a complex pair turns as it contracts, so the fit is of the log distance)."""
+    from climb.planner.sim.poincare import poincare_map
+    x, pts = np.array(start, float), []
+    for _k in range(n):
+        r = poincare_map(m, sec, x, p, leaps=1, engine="casadi")
+        assert r.ok, r.message
+        x = r.s
+        pts.append(x)
+    d = np.array([np.linalg.norm(sec.diff(q, pts[-1])) for q in pts[:fit]])
+    return pts[-1], float(np.exp(np.polyfit(np.arange(10, fit), np.log(d[10:]), 1)[0]))
+
+
 def _check_main_job_parkourbot_friction(out):
     """issue 16 item 5: the main job prints what the ParkourBot's Fig 5.6a gait becomes on a wall of
     mu = 0.8. The pinned foot: the CasADi simulator (not the compiled engine) without a cone from
@@ -151,11 +172,7 @@ def _check_main_job_parkourbot_friction(out):
     from climb.planner.sim.poincare import Section, poincare_map
     m = model("parkourbot")
     sec = Section(m, "touchdown")
-    rows = {}
-    for ln in out.splitlines():
-        cells = [c.strip() for c in ln.split("|")]
-        if cells[0].startswith(("pinned foot", "Coulomb, mu_wall = 0.8, lift-off")):
-            rows[cells[0].split(" (")[0].split(",")[0]] = cells
+    rows = {c[0].split(" (")[0].split(",")[0]: c for c in _rows(out, "pinned foot", "Coulomb, mu_wall = 0.8, lift-off")}
     assert set(rows) == {"pinned foot", "Coulomb"}, out
     pin = rows["pinned foot"]
     when = re.fullmatch(r"left_friction_cone after 0 leaps \(t = ([0-9.]+) s\)", pin[6])
@@ -176,17 +193,9 @@ def _check_main_job_parkourbot_friction(out):
     slip = rows["Coulomb"]
     assert slip[3] == "yes" and slip[6] == "climbs"
     p = m.with_params({"mu_wall": 0.8, "liftoff_reading": 1})
-    x, pts = np.array(o.points[0]), []
-    for _k in range(260):
-        r = poincare_map(m, sec, x, p, leaps=1, engine="casadi")
-        assert r.ok, r.message
-        x = r.s
-        pts.append(x)
-    # the distance to the attractor along the iterates (a complex pair: it turns as it contracts)
-    d = np.array([np.linalg.norm(sec.diff(q, pts[-1])) for q in pts[:200]])
-    rate = np.exp(np.polyfit(np.arange(10, 200), np.log(d[10:]), 1)[0])
+    last, rate = _iterate_to_attractor(m, sec, p, o.points[0], 260, 200)
     assert abs(rate - float(slip[2])) < 3e-3, (rate, slip)
-    rr = poincare_map(m, sec, pts[-1], p, leaps=2, record=True, engine="casadi")
+    rr = poincare_map(m, sec, last, p, leaps=2, record=True, engine="casadi")
     # the body's height at the end of each flight (the touch-downs), a leap apart
     yi = m.desc["phases"]["flight"]["state"].index("y")
     y = [seg.x[-1][yi] for seg in rr.trajectory.segments if seg.phase == "flight"]
@@ -204,26 +213,15 @@ def _check_main_job_friction(out):
     from conftest import model
     from climb.planner.sim.poincare import Section, poincare_map
     m = model("dsac")
-    rows = {}
-    for ln in out.splitlines():
-        cells = [c.strip() for c in ln.split("|")]
-        if cells[0].startswith(("no-slip pin", "Coulomb, mu_wall")):
-            rows[cells[0]] = cells
+    rows = {c[0]: c for c in _rows(out, "no-slip pin", "Coulomb, mu_wall")}
     pin, slip = rows["no-slip pin (mu_wall = inf)"], rows["Coulomb, mu_wall = 0.8"]
     assert pin[1:3] == ["release", "stick -> release"] and abs(float(pin[5]) + 9.73) < 0.005
     assert slip[1] == "release_sliding" and slip[4] == "yes"
     sec = Section(m, "release_sliding")
     p = m.with_params({"I1": 1e-3, "omega": 10.0, "mu_wall": 0.8})
-    x, pts = np.array([0.47, -2.4, 0.0, 3.5]), []
-    for _k in range(160):
-        r = poincare_map(m, sec, x, p, leaps=1, engine="casadi")
-        assert r.ok, r.message
-        x = r.s
-        pts.append(x)
-    d = np.array([np.max(np.abs(sec.diff(q, pts[-1]))) for q in pts[:110]])
-    rate = np.exp(np.polyfit(np.arange(10, 110), np.log(d[10:]), 1)[0])
+    last, rate = _iterate_to_attractor(m, sec, p, [0.47, -2.4, 0.0, 3.5], 160, 110)
     assert abs(rate - float(slip[3])) < 3e-3, (rate, slip)
-    rr = poincare_map(m, sec, pts[-1], p, leaps=1, record=True, engine="casadi")
+    rr = poincare_map(m, sec, last, p, leaps=1, record=True, engine="casadi")
     segs = rr.trajectory.segments
 
     def height(seg, k):
