@@ -57,3 +57,14 @@ def test_runs_apart_without_a_border_collision_between_them_stay_two_ranges():
          "bifurcations": []}
     a, b = stable_ranges(d)
     assert a["to"] == 1.0 and a["to_bound"] == "last stable point before an unstable one" and b["from"] == 1.2
+
+
+def test_a_branch_of_one_point_has_each_of_its_ends_on_its_own_side():
+    """A continuation started on the end of a parameter's range (e_wall = 0) whose first step meets a
+    border collision: one stable point, bounded below by the range and above by the collision."""
+    d = {"branches": [{"period": 1, "points": [pt(0.0, True, -0.0097)],
+                       "end": "decreasing e_wall: left the range; increasing: border collision at e_wall = 0: modes change"}],
+         "bifurcations": [bif("border_collision", 0.0)]}
+    (r,) = stable_ranges(d)
+    assert r["from_bound"] == "end of the computed branch (left the range)"
+    assert r["to_bound"] == "end of the computed branch (border collision at e_wall = 0: modes change)"

@@ -220,6 +220,9 @@ class Continuation:
         tf_prev = test_functions(start.multipliers)
         while len(pts) < self.max_points:
             prev = pts[-1]
+            if (prev.value <= self.lo and prev.tangent[-1] < 0) or (prev.value >= self.hi and prev.tangent[-1] > 0):
+                end = "left the range"      # a start on the range's end, heading out of it
+                break
             pt, why = self._trial(prev, ds)
             if pt is None and why == "the corrector did not converge":
                 if ds > self.ds_min:

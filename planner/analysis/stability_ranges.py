@@ -23,16 +23,16 @@ def _bound(bifs, period, a, b):
     return min(near, key=lambda x: x[0])[1] if near else None
 
 
-def _branch_end(branch, value, first):
-    """What ends the computed branch at its point `value`: the first branch of a continuation
-    runs both ways from its start ("decreasing P: ...; increasing: ..."), a later one from where
-    it was started (a doubling, a border collision) to its end."""
+def _branch_end(branch, first, low):
+    """What ends the computed branch at its first (`first`) or last point, on its `low` (first
+    point) or high side: the first branch of a continuation runs both ways from its start
+    ("decreasing P: ...; increasing: ..."), a later one from where it was started (a doubling, a
+    border collision) to its end. A branch of one point has both ends there, one on each side."""
     end = branch["end"]
-    values = [q["value"] for q in branch["points"]]
     if end.startswith("decreasing ") and "; increasing: " in end:
         down, up = end.split("; increasing: ", 1)
-        return "end of the computed branch (" + (down.split(": ", 1)[-1] if value == min(values) else up) + ")"
-    return "start of the computed branch" if first else f"end of the computed branch ({end})"
+        return "end of the computed branch (" + (down.split(": ", 1)[-1] if low else up) + ")"
+    return "start of the computed branch" if first and low else f"end of the computed branch ({end})"
 
 
 def _runs(branch, bifs):
@@ -55,7 +55,7 @@ def _runs(branch, bifs):
             elif 0 <= outer < len(pts):
                 ends.append((pts[inner]["value"], "last stable point before an unstable one"))
             else:
-                ends.append((pts[inner]["value"], _branch_end(branch, pts[inner]["value"], inner == 0)))
+                ends.append((pts[inner]["value"], _branch_end(branch, inner == 0, outer < inner)))
         runs.append((ends, pts[k:j + 1]))
         k = j + 1
     return runs
