@@ -276,11 +276,11 @@ def expand_friction(spec):
     spec.phases.update(new_phases)
     spec.guards.update(new_guards)
     spec.resets.update(new_resets)
-    bounced_phases(spec, stick_phases)
+    bounced_phases(spec)
     return spec
 
 
-def bounced_phases(spec, stick_phases):
+def bounced_phases(spec):
     """A bounce leaves the contact into the impact's own free phase; a guard from a phase to itself
     reads as a section event (the simulators do not stop there), so a bounce from the free phase F
     goes to its copy `F_bounced`, and a bounce from there to `F_rebounced` and back (the same
@@ -304,31 +304,36 @@ def bounced_phases(spec, stick_phases):
                     g2.next = twins[1 - j]      # a bounce from a twin goes to the other one
                 elif gd.next == ph:
                     g2.next = twin              # section events stay in their phase
-                if gd.after_bounce and stick_phases.get(gd.after_bounce["next"]):
-                    return_impact(spec, g2, gd.after_bounce, twin, twins[1 - j], stick_phases, new_resets)
+                if gd.after_bounce:
+                    return_impact(spec, g2, gd.after_bounce, j, twins, new_resets)
                 spec.guards[g2.name] = g2
         for gd in originals:
             if BOUNCES in gd.name and gd.next == ph:
                 gd.next = twins[0]
+    for gd in list(spec.guards.values()):
+        if gd.after_bounce and gd.phase not in sources and not spec.phases[gd.phase].mode_of:
+            raise SpecError(f"{spec.path.name}: guards.{gd.name}.after_bounce: no impact bounces into phase "
+                            f"{gd.phase} (an impact with restitution from it)")
     spec.resets.update(new_resets)
 
 
-def return_impact(spec, g2, ab, twin, other, stick_phases, new_resets):
-    """Turn g2 (a guard of a bounced phase) into the impact `after_bounce` names, with its copies."""
-    first = twin.endswith("_bounced")       # its guard is the family of the others
-    g2.name, g2.family = (ab["name"], None) if first else (f"{ab['name']}_{twin}", ab["name"])
+def return_impact(spec, g2, ab, j, twins, new_resets):
+    """Turn g2 (a guard of the bounced phase twins[j]) into the impact `after_bounce` names, with
+    its copies (the reader checked the reset: a plastic impact with restitution into ab's next)."""
+    # the first twin's guard is the family of the others
+    g2.name, g2.family = (ab["name"], None) if j == 0 else (f"{ab['name']}_{twins[j]}", ab["name"])
     g2.next, g2.reset, g2.outcome = ab["next"], ab["reset"], None
     # it starts on its surface (the bounce's instant) moving away, and may come back inside one step
     g2.after_bounce, g2.description, g2.at_entry = None, ab["description"] or ab["name"], LEAVE_FIRST
-    rs = spec.resets[g2.reset]
-    if rs.kind != "plastic_impact" or rs.contact != stick_phases[g2.next]:
-        raise SpecError(f"{spec.path.name}: after_bounce {ab['name']}: the reset must be a plastic_impact of "
-                        f"contact {stick_phases[g2.next]}")
-    copies = impact_copies(spec, g2.name, g2, rs, new_resets)
+    copies = impact_copies(spec, g2.name, g2, spec.resets[g2.reset], new_resets)
+    for name in [g2.name, *copies]:
+        if name in spec.guards:
+            raise SpecError(f"{spec.path.name}: after_bounce {ab['name']}: its impact's guard '{name}' "
+                            "collides with a guard of the same name")
     for g3 in copies.values():
         g3.family = ab["name"]
-        if g3.next == twin:
-            g3.next = other         # a bounce of the return goes to the other twin
+        if g3.next == twins[j]:
+            g3.next = twins[1 - j]      # a bounce of the return goes to the other twin
     spec.guards.update(copies)
 
 

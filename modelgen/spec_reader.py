@@ -390,7 +390,7 @@ def _read_spec(path, data, raw, r) -> Spec:
             conds.append(ce)
         guards[gname] = Guard(gname, ph, ex, int(direction), nxt, reset, outcome, gd.get("description", ""),
                               gd.get("at_entry"), conds)
-        guards[gname].after_bounce = _after_bounce(r, key, gd, raw, phases, resets)
+        guards[gname].after_bounce = _after_bounce(r, key, gd, raw, phases, resets, contacts)
 
     sections = {}
     for sname, sd in r.table("sections", raw.get("sections")).items():
@@ -493,16 +493,23 @@ def _phase_list(r, key, d, phases):
     return list(ph)
 
 
-def _after_bounce(r, key, gd, raw, phases, resets):
-    """A guard's impact in the phase after a bounce (Guard.after_bounce), or None."""
+def _after_bounce(r, key, gd, raw, phases, resets, contacts):
+    """A guard's impact in the phase after a bounce (Guard.after_bounce), or None: only an outcome
+    guard (the return to a wall that is a failure before any bounce), into a phase whose contact
+    the reset's plastic impact hits with restitution."""
     if "after_bounce" not in gd:
         return None
     ab, key = r.table(key + ".after_bounce", gd["after_bounce"]), key + ".after_bounce"
     for k in sorted(set(ab) - {"name", "next", "reset", "description"}):
         r.fail(f"{key}.{k}", "unknown key (expected name, next, reset, description)")
+    if gd.get("outcome") is None:
+        r.fail(key, "only a guard with an outcome can be an impact after a bounce")
     if r.name(key + ".name", ab.get("name"), optional=False) in raw.get("guards", {}):
         r.fail(key + ".name", f"guard '{ab['name']}' already exists")
-    r.ref(key + ".next", ab.get("next"), phases, "phase")
-    r.ref(key + ".reset", ab.get("reset"), resets, "reset")
-    return {"name": ab["name"], "next": ab["next"], "reset": ab["reset"],
+    nxt = r.ref(key + ".next", ab.get("next"), phases, "phase")
+    rs = resets[r.ref(key + ".reset", ab.get("reset"), resets, "reset")]
+    if rs.kind != "plastic_impact" or rs.contact not in phases[nxt].contacts or \
+            contacts[rs.contact].restitution is None:
+        r.fail(key + ".reset", f"expected a plastic_impact of a contact of phase {nxt} with a restitution")
+    return {"name": ab["name"], "next": nxt, "reset": ab["reset"],
             "description": r.text(key + ".description", ab.get("description"), required=False)}

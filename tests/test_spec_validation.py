@@ -64,6 +64,20 @@ CASES = {
     "unparsable_expression": ('expr = "A*sin(tau)"', 'expr = "A*sin(tau"', "prescribed.phi.expr",
                               ["cannot parse"]),
     "clock_rate_units": ('rate = "omega"', 'rate = "omega*d_wall"', "clock.rate", ["units", "s^-1"]),
+    # a guard's impact after a bounce (issue 16): the reset must hit the next phase's contact with restitution
+    "after_bounce_unknown_key": ('next = "stance", reset = "return_impact",',
+                                 'next = "stance", reset = "return_impact", flip = "mirror",',
+                                 "guards.fall_back.after_bounce.flip", ["unknown key"]),
+    "after_bounce_existing_name": ('after_bounce = { name = "return_impact"', 'after_bounce = { name = "impact"',
+                                   "guards.fall_back.after_bounce.name", ["already exists", "impact"]),
+    "after_bounce_not_an_impact": ('next = "stance", reset = "return_impact",', 'next = "stance", reset = "identity",',
+                                   "guards.fall_back.after_bounce.reset", ["plastic_impact", "restitution"]),
+    "after_bounce_free_phase": ('next = "stance", reset = "return_impact",', 'next = "flight", reset = "return_impact",',
+                                "guards.fall_back.after_bounce.reset", ["phase flight"]),
+    "after_bounce_not_a_table": ('after_bounce = { name = "return_impact"', 'after_bounce = 3\nx_ = { name = "return_impact"',
+                                 "guards.fall_back.after_bounce", ["expected a table"]),
+    "after_bounce_of_an_impact": ('reset = "impact_flip"\n', 'reset = "impact_flip"\nafter_bounce = { name = "again", next = '
+                                  '"stance", reset = "return_impact" }\n', "guards.impact.after_bounce", ["outcome"]),
 }
 
 

@@ -99,36 +99,41 @@ def _impact_process(m, x, p, mu, e, far):
     y = np.r_[x[:3], qd, x[6]]
     if far:
         y = np.array([-y[0], y[1], -y[2], -y[3], y[4], -y[5], y[6] + math.pi])
-    kinetic = (lambda v: 0.5 * v @ M @ v)
-    return y, v0, kinetic(qd) - kinetic(x[3:6])
+    return y, v0, M
 
 
 @pytest.mark.parametrize("e", [0.05, 0.1])
 def test_every_impact_of_the_bounce_gait_is_the_integrated_impulse_process(e):
     """Each impact of the orbit (the far wall's, each return): its reset equals Darboux-Keller's
-    process with Poisson's e integrated by solve_ivp (to 1e-8), it never adds kinetic energy, and
-    it bounced exactly when its approach was faster than v_bounce."""
+    process with Poisson's e integrated by solve_ivp (to 1e-8), it never adds kinetic energy, it
+    bounced exactly when its approach was faster than v_bounce, and the orbit's mode sequence
+    names one bounce for each such impact."""
     from climb.planner.sim.contact_modes import is_bounce
     from climb.planner.sim.poincare import poincare_map
+    from climb.planner.sim.shooting import orbit_to_dict
     m, p, sec, o = _orbit(e, 0.8)
     v_bounce = float(p[m.param_index("v_bounce")])
     r = poincare_map(m, sec, np.asarray(o.points[0]), p, record=True, engine="casadi")
-    checked = 0
+    checked = fast = 0
     for ev in r.trajectory.events:
         fam = m.family(ev.guard)
         if fam not in ("impact", "return_impact"):
             continue
         x = np.asarray(ev.x_minus, float).ravel()[:7]
-        bounced = is_bounce(m, ev.guard)
         far = m.desc["resets"][ev.guard]["flip"] is not None      # the far wall's impact flips the frame
         v_n = -x[3] if far else x[3]                                 # the tip's normal velocity (< 0: approach)
-        y, v0, dT = _impact_process(m, x, p, 0.8, e if -v_n > v_bounce else 0.0, far)
+        y, v0, M = _impact_process(m, x, p, 0.8, e if -v_n > v_bounce else 0.0, far)
         got = np.asarray(ev.x_plus, float).ravel()[:7]
         got[6] += 2 * math.pi * round((y[6] - got[6]) / (2 * math.pi))       # the motor phase mod 2 pi
         assert np.max(np.abs(got - y)) <= 1e-8 * max(1.0, np.max(np.abs(y))), ev.guard
-        assert v0[0] == v_n and dT <= 1e-12 and bounced == (-v_n > v_bounce)
+        # the generated reset's velocities (unflipped) against the approach's: no energy gained
+        qd = got[3:6] * (np.array([-1.0, 1.0, -1.0]) if far else 1.0)
+        assert 0.5 * qd @ M @ qd <= 0.5 * x[3:6] @ M @ x[3:6] + 1e-12
+        assert is_bounce(m, ev.guard) == (-v_n > v_bounce)
+        fast += -v_n > v_bounce
         checked += 1
-    assert checked >= 3
+    assert checked >= 3 and fast >= 2
+    assert orbit_to_dict(m, o)["contact_modes"].count("bounce") == fast
 
 
 def test_the_bounce_gait_tends_to_the_plastic_gait_as_e_wall_goes_to_zero():

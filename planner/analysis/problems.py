@@ -197,10 +197,12 @@ class ParamSensitivity:
         sc = _schedule(m, pb.params(lam), pb.controls)
         sp_, sm = (_schedule_in_range(m, pb, v) for v in (lam + h, lam - h))
         # one-sided on the edge of the parameter's range (e_wall = 0: a central step leaves it)
-        (hi, hp), (lo, hm) = (sp_, h) if sp_ else (sc, 0.0), (sm, h) if sm else (sc, 0.0)
+        (above, hp), (below, hm) = (sp_, h) if sp_ else (sc, 0.0), (sm, h) if sm else (sc, 0.0)
+        if hp + hm == 0.0:
+            raise ModelError(f"{pb.name} = {lam:g}: no neighbouring value inside its range for the derivative")
 
         def at(i):
-            a, b = np.asarray(hi(i), float), np.asarray(lo(i), float)
+            a, b = np.asarray(above(i), float), np.asarray(below(i), float)
             # a parameter at +inf (mu_wall's no-slip pin) does not move with lam: no inf - inf
             with np.errstate(invalid="ignore"):
                 return sc(i), np.where(a == b, 0.0, a - b) / (hp + hm)

@@ -23,16 +23,16 @@ def _bound(bifs, period, a, b):
     return min(near, key=lambda x: x[0])[1] if near else None
 
 
-def _branch_end(branch, first, low):
-    """What ends the computed branch at its first (`first`) or last point, on its `low` (first
-    point) or high side: the first branch of a continuation runs both ways from its start
+def _branch_end(branch, first, at_start):
+    """What ends the computed branch at its first (`first`) or last point, on the side of its first
+    point (`at_start`) or of its last: the first branch of a continuation runs both ways from its start
     ("decreasing P: ...; increasing: ..."), a later one from where it was started (a doubling, a
     border collision) to its end. A branch of one point has both ends there, one on each side."""
     end = branch["end"]
     if end.startswith("decreasing ") and "; increasing: " in end:
         down, up = end.split("; increasing: ", 1)
-        return "end of the computed branch (" + (down.split(": ", 1)[-1] if low else up) + ")"
-    return "start of the computed branch" if first and low else f"end of the computed branch ({end})"
+        return "end of the computed branch (" + (down.split(": ", 1)[-1] if at_start else up) + ")"
+    return "start of the computed branch" if first and at_start else f"end of the computed branch ({end})"
 
 
 def _runs(branch, bifs):
