@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from climb.planner.sim.model import load_model
-from climb.planner.sim.shooting import NoOrbit, find_fixed_point, orbit_to_dict
+from climb.planner.sim.shooting import NoOrbit, contact_modes, find_fixed_point
 
 m = load_model("dsac")
 print("| omega | mu_wall | e_wall | max abs multiplier | climb per leap (mm) | bounces a leap | modes |")
@@ -24,7 +24,7 @@ for omega in (10.0, 15.0):
                 print(f"| {omega:g} | {mu:g} | {e:g} | no period-1 orbit from the previous point ({exc}) | | | |")
                 break
             guess = np.asarray(o.points[0])
-            modes = orbit_to_dict(m, o)["contact_modes"]
+            modes = contact_modes(m, o)
             print(f"| {omega:g} | {mu:g} | {e:g} | {o.max_abs_multiplier:.4f} ({'stable' if o.stable else 'unstable'}) | "
                   f"{o.climb_per_leap * 1e3:+.3f} | {modes.count('bounce')} | {' -> '.join(modes + ['release'])} |",
                   flush=True)

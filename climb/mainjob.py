@@ -88,7 +88,7 @@ def friction_lines() -> list:
     tip (mu_wall = FRICTION_MU): stance modes, multipliers, stability, climb per leap, as lines."""
     from climb.planner.sim.accuracy import find_verified_fixed_point
     from climb.planner.sim.model import load_model, section_name
-    from climb.planner.sim.shooting import orbit_to_dict
+    from climb.planner.sim.shooting import contact_modes
     m = load_model("dsac")
     lines = [f"\nthe DSAC gait (I1 = {FRICTION_GAIT['I1']:g}, omega = {FRICTION_GAIT['omega']:g}) under the consistent "
              f"contact model (Coulomb friction at the tip, mu_wall = {FRICTION_MU:g}) beside the thesis's no-slip pin:",
@@ -97,11 +97,17 @@ def friction_lines() -> list:
         p = m.with_params({**FRICTION_GAIT, "mu_wall": mu})
         sec = section_name(m, None, p)
         o = find_verified_fixed_point(m, sec, p)
-        modes = " -> ".join(orbit_to_dict(m, o)["contact_modes"] + ["release"])
+        modes = " -> ".join(contact_modes(m, o) + ["release"])
         mults = ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in o.multipliers)
         lines.append(f"  {label} | {sec} | {modes} | {o.max_abs_multiplier:.4f} | {'yes' if o.stable else 'no'} | "
                      f"{o.climb_per_leap * 1e3:+.3f} | {mults}")
     return lines
+
+
+def _orbit_cells(o) -> str:
+    """max|mu| | stable | climb/leap [mm] | stance [s] of an orbit, as table cells."""
+    return (f"{o.max_abs_multiplier:.4f} | {'yes' if o.stable else 'no'} | {o.climb_per_leap * 1e3:+.2f} | "
+            f"{o.stance_time:.4f}")
 
 
 def parkourbot_friction_lines() -> list:
@@ -111,7 +117,7 @@ def parkourbot_friction_lines() -> list:
     normal force vanishes, liftoff_reading = 1, so the wall never pulls), as lines."""
     from climb.planner.sim.accuracy import find_verified_fixed_point
     from climb.planner.sim.model import load_model
-    from climb.planner.sim.shooting import orbit_to_dict
+    from climb.planner.sim.shooting import contact_modes
     from climb.planner.sim.simulate import simulate_leaps
     m = load_model("parkourbot")
     lines = [f"\nthe ParkourBot gait (Table 5.1, Fig 5.6a) with its foot on a wall of friction mu = {FRICTION_MU:g}:",
@@ -125,16 +131,14 @@ def parkourbot_friction_lines() -> list:
     ended = ("inside the cone" if cone["outcome"] == "completed" else
              f"{cone['outcome']} after {cone['leaps_completed']} leaps (t = {cone['t_end']:.4f} s)")
     lines.append(f"  pinned foot, lift-off at rest length (thesis; loaded stance needs mu = {needed:.3f}) | stick -> release | "
-                 f"{o.max_abs_multiplier:.4f} | {'yes' if o.stable else 'no'} | {o.climb_per_leap * 1e3:+.2f} | "
-                 f"{o.stance_time:.4f} | {ended}")
+                 f"{_orbit_cells(o)} | {ended}")
     p = m.with_params({"mu_wall": FRICTION_MU, "liftoff_reading": 1})
     o = find_verified_fixed_point(m, "touchdown", p)
     run, _, _ = simulate_leaps(m, "touchdown", p, 30, start=o.points[0])
-    modes = " -> ".join(orbit_to_dict(m, o)["contact_modes"] + ["release"])
+    modes = " -> ".join(contact_modes(m, o) + ["release"])
     ended = "climbs" if run["outcome"] == "completed" else f"{run['outcome']} after {run['leaps_completed']} leaps"
     lines.append(f"  Coulomb, mu_wall = {FRICTION_MU:g}, lift-off at zero normal force | {modes} | "
-                 f"{o.max_abs_multiplier:.4f} | {'yes' if o.stable else 'no'} | {o.climb_per_leap * 1e3:+.2f} | "
-                 f"{o.stance_time:.4f} | {ended}")
+                 f"{_orbit_cells(o)} | {ended}")
     return lines
 
 

@@ -420,7 +420,7 @@ def orbit_summary(orbit: Orbit) -> dict:
             **generic_quantities(orbit)}
 
 
-def _contact_modes(model, orbit):
+def contact_modes(model, orbit):
     """The orbit's contact modes in order (repeats merged), each bounce off a wall a "bounce"."""
     from .contact_modes import is_bounce, mode_label
     tr = orbit.trajectory
@@ -461,7 +461,7 @@ def orbit_to_dict(model, orbit: Orbit, all_orbits=False) -> dict:
         "work": orbit.work, "efficiency": orbit.efficiency, "energy_change": orbit.energy_change,
         "durations": [[ph, float(d)] for ph, d in orbit.durations],
         # the contact modes of the period's stances in order (stick, slip+, slip-: issue 16)
-        "contact_modes": _contact_modes(model, orbit),
+        "contact_modes": contact_modes(model, orbit),
         # the smallest gap of each other point that may touch a surface over the period ([touches])
         "touches": _touches(model, orbit),
         "params": {n: float(v) for n, v in zip(model.param_names, orbit.params)},

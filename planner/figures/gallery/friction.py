@@ -22,7 +22,7 @@ def friction_table(m, omegas=OMEGAS, mus=MUS, leaps=300):
     """Per (omega, mu): the attractor of `leaps` maps from one start, its fixed point on
     release_sliding (shooting, exact monodromy) and the stance's contact modes; or why no gait."""
     from ...sim.poincare import Section, poincare_map
-    from ...sim.shooting import find_fixed_point, orbit_to_dict
+    from ...sim.shooting import contact_modes, find_fixed_point
     sec = Section(m, SECTION)
     rows = []
     for omega in omegas:
@@ -39,7 +39,7 @@ def friction_table(m, omegas=OMEGAS, mus=MUS, leaps=300):
                     row["reason"] = f"the attractor is not a period-1 gait ({exc})"
                 else:
                     row["orbit"] = o
-                    row["modes"] = orbit_to_dict(m, o)["contact_modes"] + ["release"]
+                    row["modes"] = contact_modes(m, o) + ["release"]
             rows.append(row)
     return rows
 
